@@ -1,0 +1,28 @@
+"""smc-gym: two-link robot-arm trajectory tracking for sliding-mode control and RL.
+
+Importing the package registers ``TwoLinkTracking-v0`` (single env and native vector env) with
+Gymnasium: ``gym.make("TwoLinkTracking-v0")`` or ``gym.make("smc_gym:TwoLinkTracking-v0")``.
+"""
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+ENV_ID = "TwoLinkTracking-v0"
+
+if ENV_ID not in registry:
+    register(
+        id=ENV_ID,
+        entry_point="smc_gym.envs.two_link_tracking:TwoLinkTrackingEnv",
+        vector_entry_point="smc_gym.envs.vector:TwoLinkTrackingVectorEnv",
+    )
+
+
+def make_policy(name, env, **overrides):
+    """A fixed or trained policy by name, with the stable-baselines3 ``predict`` interface
+    (see :func:`smc_gym.policies.make_policy`)."""
+    from .policies import make_policy as _make_policy
+
+    return _make_policy(name, env, **overrides)
+
+
+__all__ = ["ENV_ID", "make_policy", "__version__"]

@@ -184,17 +184,23 @@ class TwoLinkArm:
 
 def _ddq(p: ArmParams, q1, q2, dq1, dq2, t1, t2, m):
     """ddq = M^-1 (tau - C dq - G) in closed form, Eq. (3); ``m`` is ``math`` (floats) or ``numpy``."""
+    return _ddq_c((p.p1, p.p2, p.p3, p.p4 * p.g, p.p5 * p.g), q1, q2, dq1, dq2, t1, t2, m)
+
+
+def _ddq_c(c, q1, q2, dq1, dq2, t1, t2, m):
+    """:func:`_ddq` with the constants c = (p1, p2, p3, p4 g, p5 g) unpacked once per step."""
+    p1, p2, p3, p4g, p5g = c
     s2 = m.sin(q2)
     c2 = m.cos(q2)
-    g2 = p.p5 * p.g * m.cos(q1 + q2)
-    h = p.p3 * s2
+    g2 = p5g * m.cos(q1 + q2)
+    h = p3 * s2
     # right-hand side tau - C dq - G
-    r1 = t1 + h * dq2 * (2.0 * dq1 + dq2) - p.p4 * p.g * m.cos(q1) - g2
+    r1 = t1 + h * dq2 * (2.0 * dq1 + dq2) - p4g * m.cos(q1) - g2
     r2 = t2 - h * dq1 * dq1 - g2
-    m11 = p.p1 + p.p2 + 2.0 * p.p3 * c2
-    m12 = p.p2 + p.p3 * c2
-    det = m11 * p.p2 - m12 * m12
-    ddq1 = (p.p2 * r1 - m12 * r2) / det
+    m11 = p1 + p2 + 2.0 * p3 * c2
+    m12 = p2 + p3 * c2
+    det = m11 * p2 - m12 * m12
+    ddq1 = (p2 * r1 - m12 * r2) / det
     ddq2 = (m11 * r2 - m12 * r1) / det
     if m is np:
         return np.stack([ddq1, ddq2], -1)
@@ -212,10 +218,11 @@ def step_batched(arm: TwoLinkArm, q, dq, tau, t, dt, disturbance, method: str = 
     """Advance (q, dq) of shape (N, 2) by ``dt`` [s] under the held torque ``tau`` (N, 2);
     ``disturbance(t) -> (N, 2)`` is evaluated at the stage times, t of shape (N,)."""
     p = arm.params
+    c = (p.p1, p.p2, p.p3, p.p4 * p.g, p.p5 * p.g)
 
     def ddq(qq, dqq, tau_total):
-        return _ddq(p, qq[..., 0], qq[..., 1], dqq[..., 0], dqq[..., 1],
-                    tau_total[..., 0], tau_total[..., 1], np)
+        return _ddq_c(c, qq[..., 0], qq[..., 1], dqq[..., 0], dqq[..., 1],
+                      tau_total[..., 0], tau_total[..., 1], np)
 
     if method == "euler":
         a = ddq(q, dq, tau + disturbance(t))
@@ -238,22 +245,22 @@ def step_batched(arm: TwoLinkArm, q, dq, tau, t, dt, disturbance, method: str = 
 def step_scalar(p: ArmParams, q1, q2, dq1, dq2, t1, t2, t, dt, disturbance, method: str = "rk4"):
     """One step of one arm on Python floats; ``disturbance(t) -> (d1, d2)``. Same arithmetic as
     :func:`step_batched` (the native vector env matches the single env to rounding)."""
-    ddq = _ddq
+    c = (p.p1, p.p2, p.p3, p.p4 * p.g, p.p5 * p.g)
     if method == "euler":
         d1, d2 = disturbance(t)
-        a1, a2 = ddq(p, q1, q2, dq1, dq2, t1 + d1, t2 + d2, math)
+        a1, a2 = _ddq_c(c, q1, q2, dq1, dq2, t1 + d1, t2 + d2, math)
         return q1 + dt * dq1, q2 + dt * dq2, dq1 + dt * a1, dq2 + dt * a2
     half = 0.5 * dt
     d1, d2 = disturbance(t)
-    k1a1, k1a2 = ddq(p, q1, q2, dq1, dq2, t1 + d1, t2 + d2, math)
+    k1a1, k1a2 = _ddq_c(c, q1, q2, dq1, dq2, t1 + d1, t2 + d2, math)
     d1, d2 = disturbance(t + half)
     k2q1, k2q2 = dq1 + half * k1a1, dq2 + half * k1a2
-    k2a1, k2a2 = ddq(p, q1 + half * dq1, q2 + half * dq2, k2q1, k2q2, t1 + d1, t2 + d2, math)
+    k2a1, k2a2 = _ddq_c(c, q1 + half * dq1, q2 + half * dq2, k2q1, k2q2, t1 + d1, t2 + d2, math)
     k3q1, k3q2 = dq1 + half * k2a1, dq2 + half * k2a2
-    k3a1, k3a2 = ddq(p, q1 + half * k2q1, q2 + half * k2q2, k3q1, k3q2, t1 + d1, t2 + d2, math)
+    k3a1, k3a2 = _ddq_c(c, q1 + half * k2q1, q2 + half * k2q2, k3q1, k3q2, t1 + d1, t2 + d2, math)
     d1, d2 = disturbance(t + dt)
     k4q1, k4q2 = dq1 + dt * k3a1, dq2 + dt * k3a2
-    k4a1, k4a2 = ddq(p, q1 + dt * k3q1, q2 + dt * k3q2, k4q1, k4q2, t1 + d1, t2 + d2, math)
+    k4a1, k4a2 = _ddq_c(c, q1 + dt * k3q1, q2 + dt * k3q2, k4q1, k4q2, t1 + d1, t2 + d2, math)
     sixth = dt / 6.0
     return (
         q1 + sixth * (dq1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1),

@@ -1,0 +1,180 @@
+"""External disturbance torques tau_d(t) and measurement noise, looked up by name.
+
+A disturbance is evaluated at the integrator's stage times (t, t + dt/2, t + dt for RK4). Each model
+has ``scalar(t) -> (d1, d2)`` on floats (single env) and ``batch(t) -> (N, 2)`` (vector env), and
+``sample(rng)`` draws its per-episode parameters at reset (only ``random`` has any).
+
+======  ==============================================================================================
+kind    tau_d(t) [N m]
+======  ==============================================================================================
+none    0
+paper   bias + amplitude sin(2 pi frequency t) per joint; the paper's [1 + 2 sin(2 pi t)] on both
+        joints is bias [1, 1], amplitude [2, 2], frequency [1, 1] Hz (the defaults)
+step    magnitude while t_on <= t < t_off; t_off = inf is a step, a finite t_off a rectangular pulse
+random  sum of ``n_components`` sines per joint; amplitudes uniform in [0, amplitude], frequencies
+        uniform in [0, max_frequency] Hz, phases uniform in [0, 2 pi), drawn at every reset from the
+        env's seeded generator
+======  ==============================================================================================
+
+Measurement noise (case 2) is zero-mean Gaussian on the q and dq the observation reports. It is drawn
+from the env's generator in blocks of :data:`NOISE_BLOCK` steps, so the single env and every row of
+the vector env draw the same numbers for the same seed.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config_io import ConfigError
+
+DISTURBANCE_KINDS = ("none", "paper", "step", "random")
+NOISE_BLOCK = 1000  #: steps of noise drawn at once, shape (NOISE_BLOCK, 4): q1, q2, dq1, dq2
+
+Pair = tuple[float, float]
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Which tau_d(t) acts on the joints; fields not used by ``kind`` are ignored."""
+
+    kind: str = "paper"
+    bias: Pair = (1.0, 1.0)  #: [N m] paper: constant part
+    amplitude: Pair = (2.0, 2.0)  #: [N m] paper / random: sine amplitude (random: its upper bound)
+    frequency: Pair = (1.0, 1.0)  #: [Hz] paper: sine frequency
+    magnitude: Pair = (5.0, 5.0)  #: [N m] step: level while on
+    t_on: float = 1.0  #: [s] step: switch-on time
+    t_off: float = math.inf  #: [s] step: switch-off time (inf: never)
+    n_components: int = 3  #: random: sines per joint
+    max_frequency: float = 2.0  #: [Hz] random: upper bound of the frequencies
+
+    def __post_init__(self) -> None:
+        if self.kind not in DISTURBANCE_KINDS:
+            raise ConfigError(f"disturbance.kind={self.kind!r}: allowed: {', '.join(DISTURBANCE_KINDS)}")
+        if self.kind == "step" and not self.t_off > self.t_on:
+            raise ConfigError(f"disturbance.t_off={self.t_off}: must be > t_on={self.t_on}")
+        if self.kind == "random":
+            if not 1 <= self.n_components <= 64:
+                raise ConfigError(f"disturbance.n_components={self.n_components}: allowed 1..64")
+            if not self.max_frequency > 0:
+                raise ConfigError(f"disturbance.max_frequency={self.max_frequency}: must be > 0 Hz")
+            if min(self.amplitude) < 0:
+                raise ConfigError(f"disturbance.amplitude={self.amplitude}: must be >= 0 N m")
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Gaussian measurement noise on the observed q and dq (sigma 0: off)."""
+
+    sigma_q: Pair = (0.0, 0.0)  #: [rad] standard deviation on q1, q2
+    sigma_dq: Pair = (0.0, 0.0)  #: [rad/s] standard deviation on dq1, dq2
+
+    def __post_init__(self) -> None:
+        for name in ("sigma_q", "sigma_dq"):
+            v = getattr(self, name)
+            if min(v) < 0:
+                raise ConfigError(f"noise.{name}={list(v)}: must be >= 0")
+
+    @property
+    def enabled(self) -> bool:
+        return max(self.sigma_q + self.sigma_dq) > 0
+
+    def scale(self) -> np.ndarray:
+        return np.array(self.sigma_q + self.sigma_dq)
+
+
+class NoDisturbance:
+    n_params = 0
+
+    def __init__(self, cfg: DisturbanceConfig):
+        self.cfg = cfg
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        """Per-episode parameters, shape (n_params,)."""
+        return np.zeros(self.n_params)
+
+    def set_params(self, params: np.ndarray) -> None:
+        """Parameters of the episode(s): shape (n_params,) for scalar(), (N, n_params) for batch()."""
+        self.params = params
+
+    def scalar(self, t: float):
+        return 0.0, 0.0
+
+    def batch(self, t: np.ndarray) -> np.ndarray:
+        return np.zeros((np.shape(t)[0], 2))
+
+
+class PaperDisturbance(NoDisturbance):
+    """tau_d = bias + amplitude sin(2 pi f t); paper: [1 + 2 sin(2 pi t), 1 + 2 sin(2 pi t)]."""
+
+    def __init__(self, cfg: DisturbanceConfig):
+        super().__init__(cfg)
+        self.b = np.array(cfg.bias)
+        self.A = np.array(cfg.amplitude)
+        self.w = TWO_PI * np.array(cfg.frequency)
+        self._s = (*cfg.bias, *cfg.amplitude, *(TWO_PI * f for f in cfg.frequency))
+
+    def scalar(self, t: float):
+        b1, b2, A1, A2, w1, w2 = self._s
+        return b1 + A1 * math.sin(w1 * t), b2 + A2 * math.sin(w2 * t)
+
+    def batch(self, t: np.ndarray) -> np.ndarray:
+        return self.b + self.A * np.sin(self.w * np.asarray(t)[:, None])
+
+
+class StepDisturbance(NoDisturbance):
+    """tau_d = magnitude on [t_on, t_off), else 0."""
+
+    def __init__(self, cfg: DisturbanceConfig):
+        super().__init__(cfg)
+        self.mag = np.array(cfg.magnitude)
+
+    def scalar(self, t: float):
+        if self.cfg.t_on <= t < self.cfg.t_off:
+            return self.cfg.magnitude
+        return 0.0, 0.0
+
+    def batch(self, t: np.ndarray) -> np.ndarray:
+        on = (self.cfg.t_on <= t) & (t < self.cfg.t_off)
+        return on[:, None] * self.mag
+
+
+class RandomDisturbance(NoDisturbance):
+    """Sum of K random sines per joint; params = (amplitude, omega, phase) x (K, 2), redrawn at reset."""
+
+    def __init__(self, cfg: DisturbanceConfig):
+        super().__init__(cfg)
+        self.K = cfg.n_components
+        self.n_params = 3 * self.K * 2
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        u = rng.random((3, self.K, 2))
+        amp = u[0] * np.array(self.cfg.amplitude)
+        omega = u[1] * (TWO_PI * self.cfg.max_frequency)
+        phase = u[2] * TWO_PI
+        return np.stack([amp, omega, phase]).ravel()
+
+    def set_params(self, params: np.ndarray) -> None:
+        self.params = params
+        self._p = params.reshape(params.shape[:-1] + (3, self.K, 2))
+
+    def scalar(self, t: float):
+        amp, omega, phase = self._p
+        d = (amp * np.sin(omega * t + phase)).sum(axis=0)
+        return float(d[0]), float(d[1])
+
+    def batch(self, t: np.ndarray) -> np.ndarray:
+        p = self._p  # (N, 3, K, 2)
+        return (p[:, 0] * np.sin(p[:, 1] * np.asarray(t)[:, None, None] + p[:, 2])).sum(axis=1)
+
+
+def make_disturbance(cfg: DisturbanceConfig) -> NoDisturbance:
+    """The disturbance model for ``cfg.kind``."""
+    return {
+        "none": NoDisturbance,
+        "paper": PaperDisturbance,
+        "step": StepDisturbance,
+        "random": RandomDisturbance,
+    }[cfg.kind](cfg)

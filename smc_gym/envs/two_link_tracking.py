@@ -1,0 +1,240 @@
+"""TwoLinkTracking-v0: trajectory tracking with a planar two-link arm (Eq. 3 of Zhang et al. 2022)."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..disturbances import NOISE_BLOCK, make_disturbance
+from ..dynamics import step_scalar
+from ..references import make_reference
+from ..scenarios import DEFAULT_SCENARIO, Scenario, load_scenario
+from .render import render_arm
+
+OBS_Q = slice(0, 2)  #: measured joint angles q [rad]
+OBS_DQ = slice(2, 4)  #: measured joint rates dq [rad/s]
+OBS_QD = slice(4, 6)  #: desired angles q_d [rad]
+OBS_DQD = slice(6, 8)  #: desired rates dq_d [rad/s]
+OBS_DDQD = slice(8, 10)  #: desired accelerations ddq_d [rad/s^2]
+OBS_E = slice(10, 12)  #: measured error e = q - q_d [rad]
+OBS_EDOT = slice(12, 14)  #: measured error rate e_dot = dq - dq_d [rad/s]
+OBS_DIM = 14
+
+FAILURES = ("non-finite action", "non-finite state", "joint speed limit")
+#: Reward of a failing step, per remaining step: as if both joints stayed pi rad off target, so that
+#: ending an episode early never pays.
+FAILURE_ERROR = 2.0 * math.pi**2
+
+
+class TwoLinkTrackingEnv(gym.Env):
+    r"""
+    ## Description
+
+    A planar two-link arm, M(q) q'' + C(q, q') q' + G(q) = tau + tau_d (Eq. 3 of Zhang et al. 2022, in
+    the p-form of :mod:`smc_gym.dynamics`), must follow a desired joint trajectory q_d(t) under an
+    external disturbance tau_d(t), optionally with measurement noise and with a controller model that
+    differs from the plant. The default scenario, ``case1``, is the paper's Case 1: q_d = [sin 3t,
+    cos 3t] rad, tau_d = 1 + 2 sin(2 pi t) N m on both joints, the ``heavy`` arm, q0 = [0.2, 0.8] rad.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: normalized joint torques. The applied torque is
+    tau = clip(a, -1, 1) * tau_max [N m], held constant over the control period (zero-order hold).
+
+    | Num | Action                  | Min | Max |
+    |-----|-------------------------|-----|-----|
+    | 0   | torque of joint 1 / tau_max[0] | -1 | 1 |
+    | 1   | torque of joint 2 / tau_max[1] | -1 | 1 |
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (14,), float64)``. Measured quantities carry the scenario's noise; the desired
+    trajectory is exact. Slices are exported as ``smc_gym.envs.OBS_Q`` and so on.
+
+    | Num   | Observation                          | Unit    |
+    |-------|--------------------------------------|---------|
+    | 0-1   | q, measured joint angles             | rad     |
+    | 2-3   | dq, measured joint rates             | rad/s   |
+    | 4-5   | q_d, desired angles                  | rad     |
+    | 6-7   | dq_d, desired rates                  | rad/s   |
+    | 8-9   | ddq_d, desired accelerations         | rad/s^2 |
+    | 10-11 | e = q - q_d (measured)               | rad     |
+    | 12-13 | e_dot = dq - dq_d (measured)         | rad/s   |
+
+    ## Rewards
+
+    After each transition, r = -(w_e ||e||^2 + w_u ||a||^2) with the *true* error e [rad] and the
+    clipped action a; w_e = ``reward.error_weight`` (10 /rad^2), w_u = ``reward.torque_weight``
+    (0.01). A failing step (see below) is rewarded -w_e * 2 pi^2 * (steps left + 1), as if both joints
+    stayed pi rad off target for the rest of the episode. The reward is a Python float.
+
+    ## Starting State
+
+    q = ``q0`` (case1: [0.2, 0.8] rad), dq = ``dq0`` ([0, 0] rad/s), t = 0, unless
+    ``reset(options={"q0": [...], "dq0": [...]})`` says otherwise.
+
+    ## Episode End
+
+    - Truncation after ``round(horizon / dt)`` steps (case1: 10 s, exactly 10,000 steps).
+    - Termination only on failure, named in ``info["failure"]``: a non-finite action (the state is
+      kept), a non-finite state after integration (the last finite state is kept), or a joint rate
+      beyond ``max_joint_speed`` (50 rad/s). Observations and rewards stay finite.
+
+    ## Info
+
+    ``tracking_error`` (true q - q_d after the step, rad, (2,)), ``q``, ``dq`` (true state), ``torque``
+    (applied, N m), ``disturbance`` (tau_d at the end of the step, N m), ``saturated`` (bool: some
+    |a_i| >= 1), ``failure`` (None or a reason), ``t`` (s).
+
+    ## Arguments
+
+    ``gym.make("TwoLinkTracking-v0", scenario="case1", render_mode=None, **overrides)``: ``scenario``
+    is a name under configs/scenarios/ (case1, case2, light-arm, mismatch, initial-conditions), a YAML
+    path or a :class:`~smc_gym.scenarios.Scenario`; ``overrides`` replace any scenario field
+    (``horizon=2.0``, ``disturbance="none"``, ``noise={"sigma_q": [1e-3, 1e-3]}``, ...). The plant is
+    ``env.unwrapped.arm``; the model handed to controllers is ``env.unwrapped.nominal_arm`` (differs only
+    in mismatch scenarios). ``render_mode="rgb_array"`` draws the arm (dark) and the target (light).
+
+    ## Version History
+
+    - v0: initial release.
+
+    ## References
+
+    X. Zhang, R. Shi, Z. Zhu, Y. Quan, "Adaptive nonsingular fixed-time sliding mode control for
+    manipulator systems' trajectory tracking", Complex & Intelligent Systems, 2022 (CC BY 4.0).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, scenario: str | Scenario = DEFAULT_SCENARIO, render_mode: str | None = None,
+                 **overrides: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}: allowed: None, 'rgb_array'")
+        self.render_mode = render_mode
+        self.scenario = sc = load_scenario(scenario, **overrides)
+        self.arm = sc.plant()
+        nominal = sc.nominal()
+        self.nominal_arm = self.arm if nominal == self.arm else nominal
+        self.dt = sc.dt
+        self.max_steps = sc.max_steps
+        self.tau_max = np.array(sc.tau_max)
+        self.reference = make_reference(sc.reference)
+        self.disturbance = make_disturbance(sc.disturbance)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
+        self._noise_scale = sc.noise.scale() if sc.noise.enabled else None
+        self._noise = np.zeros((NOISE_BLOCK, 4))
+        self._k = 0
+        self._state = (*sc.q0, *sc.dq0)
+        self._obs = np.zeros(OBS_DIM)
+        # hot-loop constants, read once
+        self._tau_max_pair = sc.tau_max
+        self._integrator, self._substeps, self._h = sc.integrator, sc.substeps, sc.dt / sc.substeps
+        self._w_e, self._w_u = sc.reward.error_weight, sc.reward.torque_weight
+        self._speed_limit = sc.max_joint_speed
+
+    # --- Gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        sc = self.scenario
+        q0, dq0 = sc.q0, sc.dq0
+        if options:
+            unknown = set(options) - {"q0", "dq0"}
+            if unknown:
+                raise ValueError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: q0, dq0")
+            q0 = _pair(options.get("q0", q0), "q0")
+            dq0 = _pair(options.get("dq0", dq0), "dq0")
+        self._state = (*map(float, q0), *map(float, dq0))
+        self._k = 0
+        self.disturbance.set_params(self.disturbance.sample(self.np_random))
+        if self._noise_scale is not None:
+            self._noise = self.np_random.standard_normal((NOISE_BLOCK, 4))
+        self._last_action = (0.0, 0.0)
+        obs = self._observe(0.0)
+        return obs, {"q": np.array(self._state[:2]), "dq": np.array(self._state[2:]), "t": 0.0}
+
+    def step(self, action):
+        a = np.asarray(action)
+        if a.shape != (2,):
+            raise ValueError(f"action shape {a.shape}: expected (2,) in [-1, 1]")
+        a1, a2 = a.tolist()
+        t0 = self._k * self.dt
+        if not (math.isfinite(a1) and math.isfinite(a2)):
+            return self._fail("non-finite action", t0, (0.0, 0.0), False)
+        saturated = not (-1.0 < a1 < 1.0 and -1.0 < a2 < 1.0)
+        a1 = min(max(a1, -1.0), 1.0)
+        a2 = min(max(a2, -1.0), 1.0)
+        tm1, tm2 = self._tau_max_pair
+        t1, t2 = a1 * tm1, a2 * tm2
+        q1, q2, dq1, dq2 = self._state
+        dist = self.disturbance.scalar
+        p, method, n_sub, h = self.arm.params, self._integrator, self._substeps, self._h
+        for i in range(n_sub):
+            q1, q2, dq1, dq2 = step_scalar(p, q1, q2, dq1, dq2, t1, t2, t0 + i * h, h, dist, method)
+        if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(dq1) and math.isfinite(dq2)):
+            return self._fail("non-finite state", t0, (t1, t2), saturated)
+        self._state = (q1, q2, dq1, dq2)
+        self._k = k = self._k + 1
+        t = k * self.dt
+        obs = self._observe(t)
+        e1, e2 = q1 - obs[4], q2 - obs[5]
+        reward = -(self._w_e * (e1 * e1 + e2 * e2) + self._w_u * (a1 * a1 + a2 * a2))
+        failure = None
+        if abs(dq1) > self._speed_limit or abs(dq2) > self._speed_limit:
+            failure = "joint speed limit"
+            reward = self._failure_reward()
+        d1, d2 = dist(t)
+        v = np.array((e1, e2, q1, q2, dq1, dq2, t1, t2, d1, d2))
+        info = {"tracking_error": v[0:2], "q": v[2:4], "dq": v[4:6], "torque": v[6:8],
+                "disturbance": v[8:10], "saturated": saturated, "failure": failure, "t": t}
+        return obs, float(reward), failure is not None, k >= self.max_steps, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        q = np.array(self._state[:2])
+        q_d = np.array(self.reference.scalar(self._k * self.dt)[:2])
+        return render_arm(q, q_d)
+
+    def close(self):
+        pass
+
+    # --- internals -------------------------------------------------------------------------------
+    def _observe(self, t: float) -> np.ndarray:
+        """Observation at time t from the current state, with measurement noise if enabled."""
+        q1, q2, dq1, dq2 = self._state
+        if self._noise_scale is not None:
+            i = self._k % NOISE_BLOCK
+            if i == 0 and self._k > 0:
+                self._noise = self.np_random.standard_normal((NOISE_BLOCK, 4))
+            n1, n2, n3, n4 = (self._noise[i] * self._noise_scale).tolist()
+            q1, q2, dq1, dq2 = q1 + n1, q2 + n2, dq1 + n3, dq2 + n4
+        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2 = self.reference.scalar(t)
+        self._obs = obs = np.array((q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+                                    q1 - qd1, q2 - qd2, dq1 - dqd1, dq2 - dqd2))
+        return obs
+
+    def _failure_reward(self) -> float:
+        steps_left = self.max_steps - self._k + 1
+        return -self.scenario.reward.error_weight * FAILURE_ERROR * steps_left
+
+    def _fail(self, reason: str, t: float, torque, saturated: bool):
+        """End the episode without advancing the state; the observation is the last finite one."""
+        q1, q2, dq1, dq2 = self._state
+        qd1, qd2 = self.reference.scalar(t)[:2]
+        info = {"tracking_error": np.array((q1 - qd1, q2 - qd2)), "q": np.array((q1, q2)),
+                "dq": np.array((dq1, dq2)), "torque": np.array(torque),
+                "disturbance": np.array(self.disturbance.scalar(t)), "saturated": saturated,
+                "failure": reason, "t": t}
+        return self._obs.copy(), float(self._failure_reward()), True, False, info
+
+
+def _pair(value, name: str) -> tuple[float, float]:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"reset option {name}={value!r}: expected 2 finite numbers")
+    return float(arr[0]), float(arr[1])
