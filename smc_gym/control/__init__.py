@@ -1,0 +1,32 @@
+"""The sliding-mode controller family of Zhang et al. (2022), built from parts.
+
+* :mod:`.surfaces` -- sliding surfaces: proposed nonsingular fixed-time (Eq. 4-9), ref. [24]'s
+  (Eq. 50-51), linear (Eq. 54/56);
+* :mod:`.reaching` -- reaching laws: arctangent (Eq. 15-16), power-rate (Eq. 52), variable-rate
+  (Eq. 55), double-power (Eq. 57);
+* :mod:`.adaptive` -- the adaptive disturbance-bound law (Eq. 19) and its compensation (Eq. 20);
+* :mod:`.controller` -- :class:`ControllerConfig` (YAML schema, validation, overrides) and
+  :class:`SlidingModeController` (the torque, Eq. 20/53/55/57);
+* :mod:`.theory` -- the fixed-time bounds T1 (Eq. 14) and T2 (Eq. 41).
+
+The four controllers of the paper are configs/controllers/{proposed,controller2,controller3,controller4}.yaml;
+``smc_gym.policies.make_policy(name, env)`` wraps one as an SB3-style policy.
+"""
+from .adaptive import AdaptiveLaw
+from .controller import ControllerConfig, SlidingModeController, controller_names, load_controller_config
+from .reaching import (
+    REACHING_LAWS,
+    ArctanReachingLaw,
+    DoublePowerReachingLaw,
+    PowerRateReachingLaw,
+    VariableRateReachingLaw,
+)
+from .surfaces import SURFACES, FixedTimeSurface, LinearSurface, NonsingularTerminalSurface
+from .theory import fixed_time_bound, reaching_time_bound_T2, sliding_time_bound_T1
+
+__all__ = [
+    "AdaptiveLaw", "ControllerConfig", "SlidingModeController", "controller_names", "load_controller_config",
+    "REACHING_LAWS", "ArctanReachingLaw", "DoublePowerReachingLaw", "PowerRateReachingLaw",
+    "VariableRateReachingLaw", "SURFACES", "FixedTimeSurface", "LinearSurface", "NonsingularTerminalSurface",
+    "fixed_time_bound", "reaching_time_bound_T2", "sliding_time_bound_T1",
+]

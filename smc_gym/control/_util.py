@@ -1,0 +1,66 @@
+"""Shared helpers of the SMC parts: per-joint gains, range checks, sign/sig.
+
+Every gain of every part is *per joint*: a scalar (same value on both joints) or a 2-vector
+``[joint 1, joint 2]``. Parts keep the value as given (a float or a tuple, so the frozen dataclasses stay
+hashable and round-trip through YAML) and a float64 array of shape (2,) for the arithmetic.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Union
+
+import numpy as np
+
+from smc_gym.config_io import ConfigError
+
+#: A per-joint gain: one number for both joints, or [joint 1, joint 2].
+Gain = Union[float, tuple[float, float]]
+
+N_JOINTS = 2  #: joints of the arm
+
+
+def gain_array(value: Gain, name: str, where: str) -> np.ndarray:
+    """``value`` as a float64 array of shape (2,); a ConfigError if it is neither a number nor a 2-list."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(N_JOINTS, float(arr))
+    if arr.shape != (N_JOINTS,):
+        raise ConfigError(f"{where}.{name}={_show(value)}: expected a number or a list of {N_JOINTS} numbers (per joint)")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{where}.{name}={_show(value)}: must be finite")
+    return arr
+
+
+def check(where: str, name: str, value: Gain, arr: np.ndarray, ok: Callable[[np.ndarray], np.ndarray], allowed: str) -> None:
+    """Raise ConfigError ``<where>.<name>=<value>: allowed <allowed>`` unless ``ok(arr)`` holds on every joint."""
+    good = np.asarray(ok(arr), dtype=bool)
+    if not np.all(good):
+        bad = [i + 1 for i in np.flatnonzero(~np.broadcast_to(good, arr.shape))]
+        joint = f" (joint {', '.join(map(str, bad))})" if np.ndim(value) else ""
+        raise ConfigError(f"{where}.{name}={_show(value)}{joint}: allowed {allowed}")
+
+
+def _show(value) -> str:
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def set_arrays(obj, where: str, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Attach ``obj._<name>`` = gain_array(obj.<name>) for each name (frozen dataclasses) and return them."""
+    out = {}
+    for name in names:
+        arr = gain_array(getattr(obj, name), name, where)
+        object.__setattr__(obj, "_" + name, arr)
+        out[name] = arr
+    return out
+
+
+def sign(x: np.ndarray) -> np.ndarray:
+    """sign(x) with sign(0) = 0 (numpy's convention, and the paper's)."""
+    return np.sign(x)
+
+
+HALF_PI = math.pi / 2.0

@@ -1,0 +1,178 @@
+r"""Reaching laws of Zhang et al. (2022): the arctangent-modulated law of the proposed controller
+(Eq. 15-16), controller 2's power-rate law (Eq. 52), controller 3's variable-rate law with F(s)
+(Eq. 55) and controller 4's double-power law (Eq. 57).
+
+A reaching law is a frozen dataclass of per-joint gains, called as ``law(s)`` -> the commanded
+s_dot (the ideal closed loop, exact model and no disturbance, is s_dot = law(s)); the controller puts
+it inside M_hat (...) of the torque. All functions are element-wise on arrays of shape (..., 2).
+
+Symbols:
+
+=========  ==========================================================================================
+symbol     meaning
+=========  ==========================================================================================
+s          sliding variable [rad/s]
+sig^b(s)   |s|^b sign(s), sign(0) = 0
+N          N(s) = (h1 - arctan(h2 |s|^h3)) h4, in (0, h4 pi/2]                        (Eq. 16)
+F          F(s) = f3 arccot(f2 |s|^f1), in (0, f3 pi/2]                                 (Eq. 55)
+k1, b1     gain and exponent (> 1) of the fast power term
+k2, b2     gain and exponent (0 < b2 < 1) of the fractional power term
+k3         gain of the linear term
+=========  ==========================================================================================
+
+Numerics: arccot(x) for x >= 0 is computed as arctan2(1, x) (exact pi/2 at x = 0, no cancellation for
+large x), and N(s) as h4 arctan2(1, h2 |s|^h3), which equals (pi/2 - arctan(h2 |s|^h3)) h4 since h1 is
+fixed to pi/2 by Eq. (16); both stay > 0 for every finite s in floating point, where the literal
+pi/2 - arctan(x) rounds to 0 for x > ~1e16.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ._util import Gain, check, set_arrays
+
+__all__ = ["ArctanReachingLaw", "PowerRateReachingLaw", "VariableRateReachingLaw", "DoublePowerReachingLaw",
+           "REACHING_LAWS", "ReachingLaw"]
+
+_W = "reaching"
+
+
+def _positive(obj, names, eq):
+    a = set_arrays(obj, _W, names)
+    for name in names:
+        if name.startswith("k"):
+            check(_W, name, getattr(obj, name), a[name], lambda v: v > 0, f"{name} > 0 ({eq})")
+    if "b1" in a:
+        check(_W, "b1", obj.b1, a["b1"], lambda v: v > 1, f"b1 > 1 ({eq})")
+    if "b2" in a:
+        check(_W, "b2", obj.b2, a["b2"], lambda v: (v > 0) & (v < 1), f"0 < b2 < 1 ({eq})")
+    return a
+
+
+class _Law:
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        """The commanded s_dot for sliding variable ``s`` (see :meth:`rate`)."""
+        s = np.asarray(s, dtype=np.float64)
+        return self.rate(s, np.abs(s), np.sign(s))
+
+
+@dataclass(frozen=True)
+class ArctanReachingLaw(_Law):
+    """The proposed arctangent-modulated reaching law, Eq. (15)-(16):
+    s_dot = -(k1 |s|^b1 + k2 |s|^b2) sign(s) / N(s) - k3 s. Defaults: the paper's gains."""
+
+    k1: Gain = 2.0  #: k1 > 0
+    k2: Gain = 2.0  #: k2 > 0
+    k3: Gain = 2.0  #: [1/s] k3 > 0
+    b1: Gain = 1.5  #: b1 > 1
+    b2: Gain = 0.5  #: 0 < b2 < 1
+    h1: Gain = math.pi / 2  #: must be pi/2 (Eq. 16)
+    h2: Gain = 0.1  #: h2 > 0
+    h3: Gain = 0.6  #: 0 < h3 <= 1
+    h4: Gain = 0.7  #: h4 > 2/pi
+
+    kind: ClassVar[str] = "arctan"
+
+    def __post_init__(self) -> None:
+        a = _positive(self, ("k1", "k2", "k3", "b1", "b2", "h1", "h2", "h3", "h4"), "Eq. 15")
+        check(_W, "h1", self.h1, a["h1"], lambda v: np.abs(v - math.pi / 2) <= 1e-12,
+              f"h1 = pi/2 = {math.pi / 2!r} (Eq. 16)")
+        check(_W, "h2", self.h2, a["h2"], lambda v: v > 0, "h2 > 0 (Eq. 16)")
+        check(_W, "h3", self.h3, a["h3"], lambda v: (v > 0) & (v <= 1), "0 < h3 <= 1 (Eq. 16)")
+        check(_W, "h4", self.h4, a["h4"], lambda v: v > 2 / math.pi, f"h4 > 2/pi = {2 / math.pi:.6g} (Eq. 16)")
+
+    def N(self, s: np.ndarray) -> np.ndarray:
+        """N(s) = (h1 - arctan(h2 |s|^h3)) h4 of Eq. (16), always in (0, h4 pi/2]."""
+        return self._N(np.abs(np.asarray(s, dtype=np.float64)))
+
+    def _N(self, abs_s):
+        return self._h4 * np.arctan2(1.0, self._h2 * abs_s ** self._h3)  # Eq. (16), h1 = pi/2
+
+    def rate(self, s, abs_s, sgn_s):
+        """Eq. (15) given s, |s| and sign(s)."""
+        return -(self._k1 * abs_s ** self._b1 + self._k2 * abs_s ** self._b2) * sgn_s / self._N(abs_s) \
+            - self._k3 * s  # Eq. (15)
+
+
+@dataclass(frozen=True)
+class PowerRateReachingLaw(_Law):
+    """Controller 2's reaching law, Eq. (52): s_dot = -k2 |s|^b2 sign(s) - k3 s."""
+
+    k2: Gain = 2.0  #: k2 > 0
+    k3: Gain = 2.0  #: [1/s] k3 > 0
+    b2: Gain = 0.5  #: 0 < b2 < 1
+
+    kind: ClassVar[str] = "power_rate"
+
+    def __post_init__(self) -> None:
+        _positive(self, ("k2", "k3", "b2"), "Eq. 52")
+
+    def rate(self, s, abs_s, sgn_s):
+        """Eq. (52) given s, |s| and sign(s)."""
+        return -self._k2 * abs_s ** self._b2 * sgn_s - self._k3 * s  # Eq. (52)
+
+
+@dataclass(frozen=True)
+class VariableRateReachingLaw(_Law):
+    """Controller 3's variable-rate reaching law, Eq. (55): s_dot = -k2 |s|^b2 sign(s) / F(s) - k3 s,
+    F(s) = f3 arccot(f2 |s|^f1). f1 = 0.5, f2 = 1, f3 = 1 by default (ref. [35]'s values are not given;
+    DESIGN.md section 2)."""
+
+    k2: Gain = 2.0  #: k2 > 0
+    k3: Gain = 2.0  #: [1/s] k3 > 0
+    b2: Gain = 0.5  #: 0 < b2 < 1
+    f1: Gain = 0.5  #: 0 < f1 <= 1
+    f2: Gain = 1.0  #: f2 > 0
+    f3: Gain = 1.0  #: f3 > 2/pi
+
+    kind: ClassVar[str] = "variable_rate"
+
+    def __post_init__(self) -> None:
+        a = _positive(self, ("k2", "k3", "b2", "f1", "f2", "f3"), "Eq. 55")
+        check(_W, "f1", self.f1, a["f1"], lambda v: (v > 0) & (v <= 1), "0 < f1 <= 1 (Eq. 55)")
+        check(_W, "f2", self.f2, a["f2"], lambda v: v > 0, "f2 > 0 (Eq. 55)")
+        check(_W, "f3", self.f3, a["f3"], lambda v: v > 2 / math.pi, f"f3 > 2/pi = {2 / math.pi:.6g} (Eq. 55)")
+
+    def F(self, s: np.ndarray) -> np.ndarray:
+        """F(s) = f3 arccot(f2 |s|^f1) of Eq. (55), always in (0, f3 pi/2]."""
+        return self._F(np.abs(np.asarray(s, dtype=np.float64)))
+
+    def _F(self, abs_s):
+        return self._f3 * np.arctan2(1.0, self._f2 * abs_s ** self._f1)  # Eq. (55): arccot x = arctan2(1, x)
+
+    def rate(self, s, abs_s, sgn_s):
+        """Eq. (55) given s, |s| and sign(s)."""
+        return -self._k2 * abs_s ** self._b2 * sgn_s / self._F(abs_s) - self._k3 * s  # Eq. (55)
+
+
+@dataclass(frozen=True)
+class DoublePowerReachingLaw(_Law):
+    """Controller 4's double-power reaching law, Eq. (57): s_dot = -k1 |s|^b1 sign(s) - k2 |s|^b2 sign(s)
+    (no linear k3 term)."""
+
+    k1: Gain = 2.0  #: k1 > 0
+    k2: Gain = 2.0  #: k2 > 0
+    b1: Gain = 1.5  #: b1 > 1
+    b2: Gain = 0.5  #: 0 < b2 < 1
+
+    kind: ClassVar[str] = "double_power"
+
+    def __post_init__(self) -> None:
+        _positive(self, ("k1", "k2", "b1", "b2"), "Eq. 57")
+
+    def rate(self, s, abs_s, sgn_s):
+        """Eq. (57) given s, |s| and sign(s)."""
+        return -(self._k1 * abs_s ** self._b1 + self._k2 * abs_s ** self._b2) * sgn_s  # Eq. (57)
+
+
+ReachingLaw = ArctanReachingLaw | PowerRateReachingLaw | VariableRateReachingLaw | DoublePowerReachingLaw
+
+#: Reaching-law kinds by the name used in configs (``reaching.kind``).
+REACHING_LAWS: dict[str, type] = {
+    cls.kind: cls
+    for cls in (ArctanReachingLaw, PowerRateReachingLaw, VariableRateReachingLaw, DoublePowerReachingLaw)
+}

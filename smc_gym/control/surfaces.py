@@ -1,0 +1,262 @@
+r"""Sliding surfaces of Zhang et al. (2022): the proposed nonsingular fixed-time surface (Eq. 4-9),
+the piecewise nonsingular fast terminal surface of their ref. [24] (controller 2, Eq. 50-51) and the
+linear surface (controllers 3 and 4, Eq. 54/56).
+
+Every surface is a frozen dataclass of its gains (per joint: a number or [joint 1, joint 2]) and is
+called as ``s, terms = surface(e, e_dot)`` on arrays of shape (..., 2). ``terms`` is the part of the
+surface's time derivative other than e_ddot,
+
+    s_dot = e_ddot + terms,      terms = alpha_dot(e) + c3 phi_dot(e)        (Eq. 23)
+
+which is what the controller cancels: tau = M_hat (ddq_d - terms + reaching - compensation) + ...
+
+Symbols (ASCII names used in the code; i indexes the joint, all operations are element-wise):
+
+=============  =====================================================================================
+symbol         meaning
+=============  =====================================================================================
+e              tracking error q - q_d [rad]
+e_dot          de/dt = dq - dq_d [rad/s]
+sig^a(x)       |x|^a sign(x), computed as |x|^(a-1) x where that is finite
+alpha          alpha(e) = c1 e + c2 sig^a1(e)                                       (Eq. 4)
+alpha_dot      c1 e_dot + a1 c2 |e|^(a1-1) e_dot                                   (below Eq. 17)
+phi            phi(e): sig^a2(e) if |e| >= mu, else n1 e + n2 f(e) sig^a3(e)        (Eq. 5)
+f              f(e) = 1 + w1 cos(pi e / (2 mu))                                     (Eq. 5)
+n1, n2         coefficients making phi and phi_dot continuous at |e| = mu          (Eq. 7-8)
+phi_dot        d phi / dt                                                           (Eq. 9)
+s_bar          e_dot + alpha(e) + c3 sig^a2(e), the branch selector of Eq. (5)      (Eq. 6)
+s              sliding variable e_dot + alpha(e) + c3 phi(e) [rad/s]                (Eq. 4)
+r1, r2         ref. [24]'s inner-branch coefficients (DESIGN.md section 2)
+=============  =====================================================================================
+
+Departures from the paper, and why:
+
+* Branch condition. Eq. (5) takes the outer branch when "s_bar = 0 or |e| >= mu". The code uses
+  |e| >= mu alone. In floating point s_bar is exactly 0 only on a set of states of measure zero, and
+  where it is (e.g. e = e_dot = 0) the paper's rule would select sig^a2, whose derivative
+  a2 |e|^(a2-1) e_dot is the very singularity the inner branch exists to avoid (DESIGN.md section 2).
+  :meth:`FixedTimeSurface.s_bar` is still provided for diagnostics.
+* The outer branch's |e|^(a2-1) is evaluated at max(|e|, mu), so it is never evaluated at e = 0
+  (both branches are computed and one is selected with ``np.where``; the clamp only affects the
+  discarded value).
+* Controller 2 (ref. [24]). The paper defers r1, r2 to [24]; the project uses
+  r1 = (2 - a2) mu^(a2-1), r2 = (a2 - 1) mu^(a2-2) with exponent 2 in the inner branch, i.e. Eq. (7)-(8)
+  with w1 = 0, a3 = 2, which makes phi C1-continuous at |e| = mu. Its s_bar is e_dot + c1 e + c3 sig^a2(e)
+  (the paper's text prints c2 there; it only matters for the branch rule, see above).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ._util import Gain, check, set_arrays
+
+__all__ = ["LinearSurface", "NonsingularTerminalSurface", "FixedTimeSurface", "SURFACES", "Surface"]
+
+
+@dataclass(frozen=True)
+class LinearSurface:
+    """Linear sliding surface s = e_dot + c1 e, Eq. (54) (controller 3) and Eq. (56) (controller 4)."""
+
+    c1: Gain = 1.0  #: [1/s] c1 > 0
+
+    kind: ClassVar[str] = "linear"
+
+    def __post_init__(self) -> None:
+        a = set_arrays(self, "surface", ("c1",))
+        check("surface", "c1", self.c1, a["c1"], lambda v: v > 0, "c1 > 0 (Eq. 54)")
+
+    def __call__(self, e: np.ndarray, e_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s, terms) with s = e_dot + c1 e (Eq. 54/56) and terms = c1 e_dot (the -M c1 e_dot of Eq. 55/57)."""
+        s = e_dot + self._c1 * e  # Eq. (54)
+        terms = self._c1 * e_dot  # Eq. (55): s_dot - e_ddot = c1 e_dot
+        return s, terms
+
+
+class _Piecewise:
+    """The piecewise phi of Eq. (5)/(51) and its derivative Eq. (9), shared by both nonlinear surfaces.
+
+    Subclasses set the arrays _a2, _mu, _n1, _n2, _a3, _w1 (shape (2,)) in ``__post_init__`` via
+    :meth:`_init_phi`.
+    """
+
+    def _init_phi(self, a2, mu, n1, n2, a3, w1) -> None:
+        consts = dict(_a2=a2, _mu=mu, _n1=n1, _n2=n2, _a3=a3, _w1=w1, _a2m1=a2 - 1.0, _a3m1=a3 - 1.0,
+                      _k=np.pi / (2.0 * mu), _n2a3=n2 * a3, _n2w1k=n2 * w1 * np.pi / (2.0 * mu))
+        for name, value in consts.items():
+            object.__setattr__(self, name, np.asarray(value, dtype=np.float64))
+
+    def _phi_pair(self, e: np.ndarray, e_dot: np.ndarray, abs_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(phi, phi_dot) of Eq. (5) and Eq. (9); outer branch where |e| >= mu."""
+        outer = abs_e >= self._mu
+        # Outer branch, |e| >= mu: phi = |e|^a2 sign(e) = |e|^(a2-1) e, phi_dot = a2 |e|^(a2-1) e_dot.
+        # |e| is clamped to mu so that |e|^(a2-1) is never evaluated at e = 0 (value discarded there).
+        pa2 = np.maximum(abs_e, self._mu) ** self._a2m1
+        phi_out = pa2 * e  # Eq. (5), first branch
+        phi_dot_out = self._a2 * pa2 * e_dot  # Eq. (9), first branch
+        # Inner branch, |e| < mu: a3 > 1, so |e|^(a3-1) is finite (0) at e = 0.
+        pa3 = abs_e ** self._a3m1  # |e|^(a3-1)
+        sig_a3 = pa3 * e  # |e|^a3 sign(e)
+        ang = self._k * e  # pi e / (2 mu)
+        f = 1.0 + self._w1 * np.cos(ang)  # f(e) of Eq. (5)
+        phi_in = self._n1 * e + self._n2 * f * sig_a3  # Eq. (5), second branch
+        # Eq. (9): n1 e_dot + n2 a3 f(e) |e|^(a3-1) e_dot - n2 w1 sin(pi e/(2 mu)) sig^a3(e) pi e_dot/(2 mu)
+        phi_dot_in = (self._n1 + self._n2a3 * f * pa3 - self._n2w1k * np.sin(ang) * sig_a3) * e_dot  # Eq. (9)
+        return np.where(outer, phi_out, phi_in), np.where(outer, phi_dot_out, phi_dot_in)
+
+    def phi(self, e: np.ndarray) -> np.ndarray:
+        """phi(e) of Eq. (5) (Eq. (51) for the surface of [24])."""
+        e = np.asarray(e, dtype=np.float64)
+        return self._phi_pair(e, np.zeros_like(e), np.abs(e))[0]
+
+    def phi_dot(self, e: np.ndarray, e_dot: np.ndarray) -> np.ndarray:
+        """d phi(e(t)) / dt of Eq. (9)."""
+        e, e_dot = np.broadcast_arrays(np.asarray(e, np.float64), np.asarray(e_dot, np.float64))
+        return self._phi_pair(e, e_dot, np.abs(e))[1]
+
+    def alpha(self, e: np.ndarray) -> np.ndarray:
+        """alpha(e) = c1 e + c2 sig^a1(e) of Eq. (4)."""
+        e = np.asarray(e, dtype=np.float64)
+        return self._alpha_pair(e, np.zeros_like(e), np.abs(e))[0]
+
+    def alpha_dot(self, e: np.ndarray, e_dot: np.ndarray) -> np.ndarray:
+        """alpha_dot = c1 e_dot + a1 c2 |e|^(a1-1) e_dot (below Eq. 17)."""
+        e, e_dot = np.broadcast_arrays(np.asarray(e, np.float64), np.asarray(e_dot, np.float64))
+        return self._alpha_pair(e, e_dot, np.abs(e))[1]
+
+    def s_bar(self, e: np.ndarray, e_dot: np.ndarray) -> np.ndarray:
+        """s_bar = e_dot + alpha(e) + c3 sig^a2(e) of Eq. (6) (diagnostic; see the module docstring)."""
+        e, e_dot = np.asarray(e, np.float64), np.asarray(e_dot, np.float64)
+        sig_a2 = np.abs(e) ** self._a2 * np.sign(e)
+        return e_dot + self.alpha(e) + self._c3 * sig_a2  # Eq. (6)
+
+    def __call__(self, e: np.ndarray, e_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s, terms): s = e_dot + alpha(e) + c3 phi(e) (Eq. 4 / Eq. 50) and
+        terms = alpha_dot + c3 phi_dot (Eq. 17 / Eq. 53)."""
+        abs_e = np.abs(e)
+        phi, phi_dot = self._phi_pair(e, e_dot, abs_e)
+        alpha, alpha_dot = self._alpha_pair(e, e_dot, abs_e)
+        s = e_dot + alpha + self._c3 * phi  # Eq. (4)
+        terms = alpha_dot + self._c3 * phi_dot  # Eq. (17): the -alpha_dot - c3 phi_dot of the torque
+        return s, terms
+
+
+@dataclass(frozen=True)
+class FixedTimeSurface(_Piecewise):
+    """The proposed nonsingular fixed-time sliding surface, Eq. (4)-(9) of Zhang et al. (2022).
+
+    s = e_dot + c1 e + c2 sig^a1(e) + c3 phi(e), phi of Eq. (5) with n1, n2 of Eq. (7)-(8).
+    Defaults are the paper's Case 1 gains.
+    """
+
+    c1: Gain = 1.0  #: [1/s] c1 > 0
+    c2: Gain = 1.0  #: c2 > 0
+    c3: Gain = 1.0  #: c3 > 0
+    a1: Gain = 1.8  #: a1 > 1 (paper: 9/5)
+    a2: Gain = 5.0 / 9.0  #: 0.5 < a2 < 1
+    a3: Gain = 1.8  #: 1 < a3 < 2
+    w1: Gain = 0.4  #: 0 <= w1 < 2 (a3 - 1) / pi
+    mu: Gain = 0.01  #: [rad] mu > 0, half-width of the inner branch
+
+    kind: ClassVar[str] = "nonsingular_fixed_time"
+
+    def __post_init__(self) -> None:
+        w = "surface"
+        a = set_arrays(self, w, ("c1", "c2", "c3", "a1", "a2", "a3", "w1", "mu"))
+        for name in ("c1", "c2", "c3"):
+            check(w, name, getattr(self, name), a[name], lambda v: v > 0, f"{name} > 0 (Eq. 4)")
+        check(w, "a1", self.a1, a["a1"], lambda v: v > 1, "a1 > 1 (Eq. 4)")
+        check(w, "a2", self.a2, a["a2"], lambda v: (v > 0.5) & (v < 1), "0.5 < a2 < 1 (Eq. 5)")
+        check(w, "a3", self.a3, a["a3"], lambda v: (v > 1) & (v < 2), "1 < a3 < 2 (Eq. 5)")
+        w1_max = 2.0 * (a["a3"] - 1.0) / math.pi
+        check(w, "w1", self.w1, a["w1"], lambda v: (v >= 0) & (v < w1_max),
+              f"0 <= w1 < 2 (a3 - 1) / pi = {_fmt(w1_max)} (Eq. 5)")
+        check(w, "mu", self.mu, a["mu"], lambda v: v > 0, "mu > 0 (Eq. 5)")
+        n1, n2 = fixed_time_coefficients(a["a2"], a["a3"], a["w1"], a["mu"])
+        self._init_phi(a["a2"], a["mu"], n1, n2, a["a3"], a["w1"])
+        object.__setattr__(self, "_a1m1", a["a1"] - 1.0)
+        object.__setattr__(self, "_a1c2", a["a1"] * a["c2"])
+
+    @property
+    def n1(self) -> np.ndarray:
+        """n1 of Eq. (7), per joint."""
+        return self._n1.copy()
+
+    @property
+    def n2(self) -> np.ndarray:
+        """n2 of Eq. (8), per joint."""
+        return self._n2.copy()
+
+    def _alpha_pair(self, e, e_dot, abs_e):
+        pa1 = abs_e ** self._a1m1  # |e|^(a1-1), a1 > 1: finite at e = 0
+        alpha = (self._c1 + self._c2 * pa1) * e  # Eq. (4): c1 e + c2 |e|^a1 sign(e)
+        alpha_dot = (self._c1 + self._a1c2 * pa1) * e_dot  # Eq. (17): c1 e_dot + a1 c2 |e|^(a1-1) e_dot
+        return alpha, alpha_dot
+
+
+@dataclass(frozen=True)
+class NonsingularTerminalSurface(_Piecewise):
+    """The surface of ref. [24] used by controller 2, Eq. (50)-(51): s = e_dot + c1 e + c3 phi(e),
+    phi = sig^a2(e) for |e| >= mu, r1 e + r2 |e|^2 sign(e) inside, r1 = (2 - a2) mu^(a2-1),
+    r2 = (a2 - 1) mu^(a2-2) (DESIGN.md section 2). Defaults are the paper's gains."""
+
+    c1: Gain = 1.0  #: [1/s] c1 > 0
+    c3: Gain = 1.0  #: c3 > 0
+    a2: Gain = 5.0 / 9.0  #: 0.5 < a2 < 1
+    mu: Gain = 0.01  #: [rad] mu > 0
+
+    kind: ClassVar[str] = "nonsingular_terminal"
+
+    def __post_init__(self) -> None:
+        w = "surface"
+        a = set_arrays(self, w, ("c1", "c3", "a2", "mu"))
+        for name in ("c1", "c3"):
+            check(w, name, getattr(self, name), a[name], lambda v: v > 0, f"{name} > 0 (Eq. 50)")
+        check(w, "a2", self.a2, a["a2"], lambda v: (v > 0.5) & (v < 1), "0.5 < a2 < 1 (Eq. 51)")
+        check(w, "mu", self.mu, a["mu"], lambda v: v > 0, "mu > 0 (Eq. 51)")
+        r1, r2 = terminal_coefficients(a["a2"], a["mu"])
+        self._init_phi(a["a2"], a["mu"], r1, r2, np.full(2, 2.0), np.zeros(2))
+
+    @property
+    def r1(self) -> np.ndarray:
+        """r1 = (2 - a2) mu^(a2-1), per joint."""
+        return self._n1.copy()
+
+    @property
+    def r2(self) -> np.ndarray:
+        """r2 = (a2 - 1) mu^(a2-2), per joint."""
+        return self._n2.copy()
+
+    def _alpha_pair(self, e, e_dot, abs_e):
+        return self._c1 * e, self._c1 * e_dot  # Eq. (50) and Eq. (53): alpha = c1 e, alpha_dot = c1 e_dot
+
+
+def fixed_time_coefficients(a2, a3, w1, mu) -> tuple[np.ndarray, np.ndarray]:
+    """n1, n2 of Eq. (7)-(8): the inner-branch coefficients that make phi and phi_dot continuous at mu."""
+    a2, a3, w1, mu = (np.asarray(v, dtype=np.float64) for v in (a2, a3, w1, mu))
+    den = a3 - np.pi * w1 / 2.0 - 1.0
+    n1 = (a3 - np.pi * w1 / 2.0 - a2) / den * mu ** (a2 - 1.0)  # Eq. (7)
+    n2 = (a2 - 1.0) / den * mu ** (a2 - a3)  # Eq. (8)
+    return n1, n2
+
+
+def terminal_coefficients(a2, mu) -> tuple[np.ndarray, np.ndarray]:
+    """r1, r2 of the surface of [24] (Eq. 51, DESIGN.md section 2): Eq. (7)-(8) with w1 = 0, a3 = 2."""
+    a2, mu = np.asarray(a2, dtype=np.float64), np.asarray(mu, dtype=np.float64)
+    r1 = (2.0 - a2) * mu ** (a2 - 1.0)  # Eq. (51), r1
+    r2 = (a2 - 1.0) * mu ** (a2 - 2.0)  # Eq. (51), r2
+    return r1, r2
+
+
+def _fmt(arr: np.ndarray) -> str:
+    vals = [f"{v:.6g}" for v in np.atleast_1d(arr)]
+    return vals[0] if len(set(vals)) == 1 else "[" + ", ".join(vals) + "]"
+
+
+Surface = LinearSurface | NonsingularTerminalSurface | FixedTimeSurface
+
+#: Surface kinds by the name used in configs (``surface.kind``).
+SURFACES: dict[str, type] = {cls.kind: cls for cls in (FixedTimeSurface, NonsingularTerminalSurface, LinearSurface)}
