@@ -57,22 +57,27 @@ class AdaptiveLaw:
         a = set_arrays(self, "adaptive", _NAMES)
         for name in _NAMES:
             check("adaptive", name, getattr(self, name), a[name], lambda v: v > 0, f"{name} > 0 (Eq. 19)")
-        # leakage p_k m_k of Eq. (19), as arrays
-        for k in (1, 2, 3):
-            object.__setattr__(self, f"_pm{k}", a[f"p{k}"] * a[f"m{k}"])
+        # p_k and p_k m_k of Eq. (19), stacked like v_hat: (3, 2)
+        object.__setattr__(self, "_p", np.stack([a["p1"], a["p2"], a["p3"]]))
+        object.__setattr__(self, "_pm", np.stack([a["p1"] * a["m1"], a["p2"] * a["m2"], a["p3"] * a["m3"]]))
 
     @staticmethod
     def initial_state(n_envs: int | None = None) -> np.ndarray:
         """v_hat(0) = 0: shape (n_envs, 3, 2), or (3, 2) when ``n_envs`` is None."""
         return np.zeros((3, 2) if n_envs is None else (n_envs, 3, 2))
 
+    @staticmethod
+    def regressor(abs_s: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """(|s|, |s| |q|, |s| |dq|^2) stacked as (..., 3, 2): the driving terms of Eq. (19)."""
+        g = np.empty(np.shape(abs_s)[:-1] + (3, 2))
+        g[..., 0, :] = abs_s
+        g[..., 1, :] = abs_s * np.abs(q)
+        g[..., 2, :] = abs_s * (dq * dq)
+        return g
+
     def rate(self, v_hat: np.ndarray, abs_s: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """v_hat_dot of Eq. (19), shape of ``v_hat`` (..., 3, 2)."""
-        out = np.empty(np.broadcast_shapes(np.shape(v_hat), np.shape(abs_s)[:-1] + (3, 2)))
-        out[..., 0, :] = self._p1 * abs_s - self._pm1 * v_hat[..., 0, :]  # Eq. (19), v1
-        out[..., 1, :] = self._p2 * abs_s * np.abs(q) - self._pm2 * v_hat[..., 1, :]  # Eq. (19), v2
-        out[..., 2, :] = self._p3 * abs_s * dq * dq - self._pm3 * v_hat[..., 2, :]  # Eq. (19), v3
-        return out
+        """v_hat_dot of Eq. (19), shape (..., 3, 2): p (regressor - m v_hat) row by row."""
+        return self._p * self.regressor(abs_s, q, dq) - self._pm * v_hat  # Eq. (19)
 
     def step(self, v_hat: np.ndarray, abs_s: np.ndarray, q: np.ndarray, dq: np.ndarray, dt: float) -> np.ndarray:
         """v_hat after one control period: forward Euler of Eq. (19), v_hat + dt * v_hat_dot (a new array)."""

@@ -286,19 +286,18 @@ class SlidingModeController:
 
     def model_torque(self, q, dq, u):
         """M_hat(q) u + C_hat(q, dq) dq + G_hat(q) of the nominal model (Eq. 3's left-hand side with
-        ddq = u), closed form for :class:`~smc_gym.dynamics.TwoLinkArm`; equals its inverse_dynamics."""
-        if not self._fast_model:
+        ddq = u), shapes (2,) or (n, 2); closed form for :class:`~smc_gym.dynamics.TwoLinkArm` (equals
+        its inverse_dynamics, tested), other models through their own ``inverse_dynamics``."""
+        if not self._fast_model or np.ndim(u) > 2:
             return self.nominal_arm.inverse_dynamics(q, dq, u)
         p1, p2, p3, p4g, p5g = self._p
-        q1, q2 = q[..., 0], q[..., 1]
-        dq1, dq2 = dq[..., 0], dq[..., 1]
-        u1, u2 = u[..., 0], u[..., 1]
+        # .T unpacks the joints: numpy scalars for one row (cheap), (n,) columns for a batch
+        (q1, q2), (dq1, dq2), (u1, u2) = q.T, dq.T, u.T
         c2 = np.cos(q2)
         h = p3 * np.sin(q2)
         m12 = p2 + p3 * c2
         g2 = p5g * np.cos(q1 + q2)
-        tau = np.empty(np.broadcast_shapes(q.shape, dq.shape, u.shape))
         # M u + C dq + G with C dq = [-h dq2 (2 dq1 + dq2), h dq1^2], h = p3 sin q2 (DESIGN.md section 2)
-        tau[..., 0] = (p1 + p2 + 2.0 * p3 * c2) * u1 + m12 * u2 - h * dq2 * (2.0 * dq1 + dq2) + p4g * np.cos(q1) + g2
-        tau[..., 1] = m12 * u1 + p2 * u2 + h * dq1 * dq1 + g2
-        return tau
+        tau1 = (p1 + p2 + 2.0 * p3 * c2) * u1 + m12 * u2 - h * dq2 * (2.0 * dq1 + dq2) + p4g * np.cos(q1) + g2
+        tau2 = m12 * u1 + p2 * u2 + h * dq1 * dq1 + g2
+        return np.array((tau1, tau2)) if np.ndim(u) == 1 else np.stack((tau1, tau2), axis=-1)

@@ -37,8 +37,8 @@ Departures from the paper, and why:
   a2 |e|^(a2-1) e_dot is the very singularity the inner branch exists to avoid (DESIGN.md section 2).
   :meth:`FixedTimeSurface.s_bar` is still provided for diagnostics.
 * The outer branch's |e|^(a2-1) is evaluated at max(|e|, mu), so it is never evaluated at e = 0
-  (both branches are computed and one is selected with ``np.where``; the clamp only affects the
-  discarded value).
+  (in a batch with both branches present both are computed and selected with ``np.where``; the clamp
+  only affects discarded values).
 * Controller 2 (ref. [24]). The paper defers r1, r2 to [24]; the project uses
   r1 = (2 - a2) mu^(a2-1), r2 = (a2 - 1) mu^(a2-2) with exponent 2 in the inner branch, i.e. Eq. (7)-(8)
   with w1 = 0, a3 = 2, which makes phi C1-continuous at |e| = mu. Its s_bar is e_dot + c1 e + c3 sig^a2(e)
@@ -90,22 +90,37 @@ class _Piecewise:
             object.__setattr__(self, name, np.asarray(value, dtype=np.float64))
 
     def _phi_pair(self, e: np.ndarray, e_dot: np.ndarray, abs_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(phi, phi_dot) of Eq. (5) and Eq. (9); outer branch where |e| >= mu."""
+        """(phi, phi_dot) of Eq. (5) and Eq. (9); outer branch where |e| >= mu.
+
+        Only the branch(es) present in the batch are evaluated; with both present, both are computed
+        on every element and selected with ``np.where``.
+        """
         outer = abs_e >= self._mu
-        # Outer branch, |e| >= mu: phi = |e|^a2 sign(e) = |e|^(a2-1) e, phi_dot = a2 |e|^(a2-1) e_dot.
-        # |e| is clamped to mu so that |e|^(a2-1) is never evaluated at e = 0 (value discarded there).
+        if outer.all():
+            return self._outer(e, e_dot, abs_e)
+        if not outer.any():
+            return self._inner(e, e_dot, abs_e)
+        phi_out, phi_dot_out = self._outer(e, e_dot, abs_e)
+        phi_in, phi_dot_in = self._inner(e, e_dot, abs_e)
+        return np.where(outer, phi_out, phi_in), np.where(outer, phi_dot_out, phi_dot_in)
+
+    def _outer(self, e, e_dot, abs_e):
+        """Outer branch, |e| >= mu: phi = |e|^a2 sign(e) = |e|^(a2-1) e, phi_dot = a2 |e|^(a2-1) e_dot.
+        |e| is clamped to mu so that |e|^(a2-1) is never evaluated at e = 0 (such values are discarded)."""
         pa2 = np.maximum(abs_e, self._mu) ** self._a2m1
-        phi_out = pa2 * e  # Eq. (5), first branch
-        phi_dot_out = self._a2 * pa2 * e_dot  # Eq. (9), first branch
-        # Inner branch, |e| < mu: a3 > 1, so |e|^(a3-1) is finite (0) at e = 0.
+        return pa2 * e, self._a2 * pa2 * e_dot  # Eq. (5) and Eq. (9), first branch
+
+    def _inner(self, e, e_dot, abs_e):
+        """Inner branch, |e| < mu: phi = n1 e + n2 f(e) sig^a3(e) and its derivative; a3 > 1, so
+        |e|^(a3-1) is finite (0) at e = 0."""
         pa3 = abs_e ** self._a3m1  # |e|^(a3-1)
         sig_a3 = pa3 * e  # |e|^a3 sign(e)
         ang = self._k * e  # pi e / (2 mu)
         f = 1.0 + self._w1 * np.cos(ang)  # f(e) of Eq. (5)
-        phi_in = self._n1 * e + self._n2 * f * sig_a3  # Eq. (5), second branch
+        phi = self._n1 * e + self._n2 * f * sig_a3  # Eq. (5), second branch
         # Eq. (9): n1 e_dot + n2 a3 f(e) |e|^(a3-1) e_dot - n2 w1 sin(pi e/(2 mu)) sig^a3(e) pi e_dot/(2 mu)
-        phi_dot_in = (self._n1 + self._n2a3 * f * pa3 - self._n2w1k * np.sin(ang) * sig_a3) * e_dot  # Eq. (9)
-        return np.where(outer, phi_out, phi_in), np.where(outer, phi_dot_out, phi_dot_in)
+        phi_dot = (self._n1 + self._n2a3 * f * pa3 - self._n2w1k * np.sin(ang) * sig_a3) * e_dot  # Eq. (9)
+        return phi, phi_dot
 
     def phi(self, e: np.ndarray) -> np.ndarray:
         """phi(e) of Eq. (5) (Eq. (51) for the surface of [24])."""
