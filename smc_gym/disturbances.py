@@ -105,6 +105,14 @@ class NoDisturbance:
     def batch(self, t: np.ndarray) -> np.ndarray:
         return np.zeros((np.shape(t)[0], 2))
 
+    def columns(self, t):
+        """(d1, d2) for the vector env: floats when t is one time shared by all rows (and the
+        model has no per-row parameters), else columns of shape (N,)."""
+        if self.n_params == 0 and isinstance(t, float):
+            return self.scalar(t)
+        d = self.batch(np.broadcast_to(t, (self.params.shape[0],)) if isinstance(t, float) else t)
+        return d[:, 0], d[:, 1]
+
 
 class PaperDisturbance(NoDisturbance):
     """tau_d = bias + amplitude sin(2 pi f t); paper: [1 + 2 sin(2 pi t), 1 + 2 sin(2 pi t)]."""

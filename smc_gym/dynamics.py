@@ -32,7 +32,9 @@ from __future__ import annotations
 import math
 from dataclasses import astuple, dataclass, fields
 
+import numba
 import numpy as np
+from numba.extending import register_jitable
 
 GRAVITY = 9.8  #: [m/s^2] gravitational acceleration used by the paper's arm model
 
@@ -184,83 +186,82 @@ class TwoLinkArm:
 
 def _ddq(p: ArmParams, q1, q2, dq1, dq2, t1, t2, m):
     """ddq = M^-1 (tau - C dq - G) in closed form, Eq. (3); ``m`` is ``math`` (floats) or ``numpy``."""
-    return _ddq_c((p.p1, p.p2, p.p3, p.p4 * p.g, p.p5 * p.g), q1, q2, dq1, dq2, t1, t2, m)
+    ddq1, ddq2 = _rhs(_lumped(p), m.cos(q1), m.sin(q2), m.cos(q2), m.cos(q1 + q2), dq1, dq2, t1, t2)
+    return np.stack([ddq1, ddq2], -1) if m is np else (ddq1, ddq2)
 
 
-def _ddq_c(c, q1, q2, dq1, dq2, t1, t2, m):
-    """:func:`_ddq` with the constants c = (p1, p2, p3, p4 g, p5 g) unpacked once per step."""
+@register_jitable
+def _rhs(c, cos1, sin2, cos2, cos12, dq1, dq2, t1, t2):
+    """Eq. (3) solved for ddq = M^-1 (tau - C dq - G), given cos q1, sin q2, cos q2, cos(q1 + q2);
+    works on floats and on numpy arrays alike, and inside numba kernels."""
     p1, p2, p3, p4g, p5g = c
-    s2 = m.sin(q2)
-    c2 = m.cos(q2)
-    g2 = p5g * m.cos(q1 + q2)
-    h = p3 * s2
+    g2 = p5g * cos12
+    h = p3 * sin2
     # right-hand side tau - C dq - G
-    r1 = t1 + h * dq2 * (2.0 * dq1 + dq2) - p4g * m.cos(q1) - g2
+    r1 = t1 + h * dq2 * (2.0 * dq1 + dq2) - p4g * cos1 - g2
     r2 = t2 - h * dq1 * dq1 - g2
-    m11 = p1 + p2 + 2.0 * p3 * c2
-    m12 = p2 + p3 * c2
+    m11 = p1 + p2 + 2.0 * p3 * cos2
+    m12 = p2 + p3 * cos2
     det = m11 * p2 - m12 * m12
-    ddq1 = (p2 * r1 - m12 * r2) / det
-    ddq2 = (m11 * r2 - m12 * r1) / det
-    if m is np:
-        return np.stack([ddq1, ddq2], -1)
-    return ddq1, ddq2
+    return (p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+#: Stage-angle offsets |delta| up to this [rad] take their sines and cosines from the angle-addition
+#: formulas (vector env); larger ones, and every one in the single env, call cos/sin directly.
+ROTATION_LIMIT = 0.02
+EXACT = -1.0  #: ``limit`` that makes every stage call cos/sin directly (the single env)
+
+
+@register_jitable
+def _accel(c, q1, q2, d1, d2, base, limit, dq1, dq2, t1, t2):
+    """ddq of Eq. (3) at the stage angles (q1 + d1, q2 + d2) and rates (dq1, dq2), floats, with the
+    total torque (t1, t2) including the disturbance.
+
+    The stage's trigonometry: for |d| <= ``limit`` from base = (sin q1, cos q1, sin q2, cos q2) of
+    the step's start by angle addition, sin/cos of d from their Taylor series (truncation below
+    1e-18 at |d| = 0.02 rad; cos/sin calls are what a vector step spends its time on); otherwise
+    (and always with ``limit`` = EXACT) directly."""
+    if d1 > limit or -d1 > limit or d2 > limit or -d2 > limit:
+        a1, a2 = q1 + d1, q2 + d2
+        return _rhs(c, math.cos(a1), math.sin(a2), math.cos(a2), math.cos(a1 + a2), dq1, dq2, t1, t2)
+    s1, c1, s2, c2 = base
+    e = d1 * d1
+    sd = d1 * (1.0 - e * (1.0 / 6.0 - e * (1.0 / 120.0 - e * (1.0 / 5040.0))))
+    cd = 1.0 - e * (0.5 - e * (1.0 / 24.0 - e * (1.0 / 720.0 - e * (1.0 / 40320.0))))
+    sa, ca = s1 * cd + c1 * sd, c1 * cd - s1 * sd
+    e = d2 * d2
+    sd = d2 * (1.0 - e * (1.0 / 6.0 - e * (1.0 / 120.0 - e * (1.0 / 5040.0))))
+    cd = 1.0 - e * (0.5 - e * (1.0 / 24.0 - e * (1.0 / 720.0 - e * (1.0 / 40320.0))))
+    sb, cb = s2 * cd + c2 * sd, c2 * cd - s2 * sd
+    return _rhs(c, ca, sb, cb, ca * cb - sa * sb, dq1, dq2, t1, t2)
 
 
 # --- fixed-step integrators ---------------------------------------------------------------------
-# The state is x = (q, dq); the torque tau is held constant over the step (zero-order hold) and the
-# disturbance tau_d(t) is evaluated at each stage time.
+# The state is x = (q, dq); the torque (t1, t2) is held constant over the step (zero-order hold) and
+# the disturbance is evaluated at each stage time: d = (d1(t), d2(t), d1(t + dt/2), d2(t + dt/2),
+# d1(t + dt), d2(t + dt)). Each scheme is written once, on floats: the single env calls it from
+# Python, the vector env from a numba kernel that loops over the rows (register_jitable compiles the
+# same source), so both run the same scheme; they differ only in the stage trigonometry (``limit``).
 
 INTEGRATORS = ("rk4", "euler")
+_NO_BASE = (0.0, 0.0, 0.0, 0.0)
 
 
-def step_batched(arm: TwoLinkArm, q, dq, tau, t, dt, disturbance, method: str = "rk4"):
-    """Advance (q, dq) of shape (N, 2) by ``dt`` [s] under the held torque ``tau`` (N, 2);
-    ``disturbance(t) -> (N, 2)`` is evaluated at the stage times, t of shape (N,)."""
-    p = arm.params
-    c = (p.p1, p.p2, p.p3, p.p4 * p.g, p.p5 * p.g)
-
-    def ddq(qq, dqq, tau_total):
-        return _ddq_c(c, qq[..., 0], qq[..., 1], dqq[..., 0], dqq[..., 1],
-                      tau_total[..., 0], tau_total[..., 1], np)
-
-    if method == "euler":
-        a = ddq(q, dq, tau + disturbance(t))
-        return q + dt * dq, dq + dt * a
+@register_jitable
+def rk4_step(c, q1, q2, dq1, dq2, t1, t2, d, dt, limit=EXACT):
+    """Classical RK4 of Eq. (3) over one step; c = (p1, p2, p3, p4 g, p5 g)."""
+    if limit < 0.0:
+        base = _NO_BASE
+    else:
+        base = (math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
     half = 0.5 * dt
-    k1a = ddq(q, dq, tau + disturbance(t))
-    tau_mid = tau + disturbance(t + half)
-    k2q = dq + half * k1a
-    k2a = ddq(q + half * dq, k2q, tau_mid)
-    k3q = dq + half * k2a
-    k3a = ddq(q + half * k2q, k3q, tau_mid)
-    k4q = dq + dt * k3a
-    k4a = ddq(q + dt * k3q, k4q, tau + disturbance(t + dt))
-    sixth = dt / 6.0
-    q_new = q + sixth * (dq + 2.0 * k2q + 2.0 * k3q + k4q)
-    dq_new = dq + sixth * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
-    return q_new, dq_new
-
-
-def step_scalar(p: ArmParams, q1, q2, dq1, dq2, t1, t2, t, dt, disturbance, method: str = "rk4"):
-    """One step of one arm on Python floats; ``disturbance(t) -> (d1, d2)``. Same arithmetic as
-    :func:`step_batched` (the native vector env matches the single env to rounding)."""
-    c = (p.p1, p.p2, p.p3, p.p4 * p.g, p.p5 * p.g)
-    if method == "euler":
-        d1, d2 = disturbance(t)
-        a1, a2 = _ddq_c(c, q1, q2, dq1, dq2, t1 + d1, t2 + d2, math)
-        return q1 + dt * dq1, q2 + dt * dq2, dq1 + dt * a1, dq2 + dt * a2
-    half = 0.5 * dt
-    d1, d2 = disturbance(t)
-    k1a1, k1a2 = _ddq_c(c, q1, q2, dq1, dq2, t1 + d1, t2 + d2, math)
-    d1, d2 = disturbance(t + half)
+    k1a1, k1a2 = _accel(c, q1, q2, 0.0, 0.0, base, limit, dq1, dq2, t1 + d[0], t2 + d[1])
     k2q1, k2q2 = dq1 + half * k1a1, dq2 + half * k1a2
-    k2a1, k2a2 = _ddq_c(c, q1 + half * dq1, q2 + half * dq2, k2q1, k2q2, t1 + d1, t2 + d2, math)
+    k2a1, k2a2 = _accel(c, q1, q2, half * dq1, half * dq2, base, limit, k2q1, k2q2, t1 + d[2], t2 + d[3])
     k3q1, k3q2 = dq1 + half * k2a1, dq2 + half * k2a2
-    k3a1, k3a2 = _ddq_c(c, q1 + half * k2q1, q2 + half * k2q2, k3q1, k3q2, t1 + d1, t2 + d2, math)
-    d1, d2 = disturbance(t + dt)
+    k3a1, k3a2 = _accel(c, q1, q2, half * k2q1, half * k2q2, base, limit, k3q1, k3q2, t1 + d[2], t2 + d[3])
     k4q1, k4q2 = dq1 + dt * k3a1, dq2 + dt * k3a2
-    k4a1, k4a2 = _ddq_c(c, q1 + dt * k3q1, q2 + dt * k3q2, k4q1, k4q2, t1 + d1, t2 + d2, math)
+    k4a1, k4a2 = _accel(c, q1, q2, dt * k3q1, dt * k3q2, base, limit, k4q1, k4q2, t1 + d[4], t2 + d[5])
     sixth = dt / 6.0
     return (
         q1 + sixth * (dq1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1),
@@ -268,3 +269,81 @@ def step_scalar(p: ArmParams, q1, q2, dq1, dq2, t1, t2, t, dt, disturbance, meth
         dq1 + sixth * (k1a1 + 2.0 * k2a1 + 2.0 * k3a1 + k4a1),
         dq2 + sixth * (k1a2 + 2.0 * k2a2 + 2.0 * k3a2 + k4a2),
     )
+
+
+@register_jitable
+def euler_step(c, q1, q2, dq1, dq2, t1, t2, d, dt, limit=EXACT):
+    """Explicit Euler of Eq. (3) over one step (for comparison; RK4 is the default)."""
+    a1, a2 = _accel(c, q1, q2, 0.0, 0.0, _NO_BASE, EXACT, dq1, dq2, t1 + d[0], t2 + d[1])
+    return q1 + dt * dq1, q2 + dt * dq2, dq1 + dt * a1, dq2 + dt * a2
+
+
+_SCHEMES = {"rk4": rk4_step, "euler": euler_step}
+
+
+def _scheme(method: str):
+    try:
+        return _SCHEMES[method]
+    except (KeyError, TypeError):
+        raise ValueError(f"integrator {method!r}: allowed: {', '.join(INTEGRATORS)}") from None
+
+
+@numba.njit(cache=True)
+def _rk4_rows(c, x, t1, t2, d, dt, out):  # pragma: no cover - compiled
+    for i in range(x.shape[1]):
+        di = (d[0, i], d[1, i], d[2, i], d[3, i], d[4, i], d[5, i])
+        out[0, i], out[1, i], out[2, i], out[3, i] = rk4_step(
+            c, x[0, i], x[1, i], x[2, i], x[3, i], t1[i], t2[i], di, dt, ROTATION_LIMIT)
+
+
+@numba.njit(cache=True)
+def _euler_rows(c, x, t1, t2, d, dt, out):  # pragma: no cover - compiled
+    for i in range(x.shape[1]):
+        out[0, i], out[1, i], out[2, i], out[3, i] = euler_step(
+            c, x[0, i], x[1, i], x[2, i], x[3, i], t1[i], t2[i], d[:, i], dt, ROTATION_LIMIT)
+
+
+_ROW_KERNELS = {"rk4": _rk4_rows, "euler": _euler_rows}
+
+
+def _lumped(p: ArmParams):
+    """Constants of the hot loop: (p1, p2, p3, p4 g, p5 g)."""
+    return p.p1, p.p2, p.p3, p.p4 * p.g, p.p5 * p.g
+
+
+def step_rows(p: ArmParams, x: np.ndarray, t1: np.ndarray, t2: np.ndarray, d: np.ndarray, dt: float,
+              method: str = "rk4") -> np.ndarray:
+    """One step of N arms: x (4, N) rows q1, q2, dq1, dq2; torques t1, t2 (N,); d (6, N) the
+    disturbance at the stage times (see above). Returns the new x (4, N)."""
+    _scheme(method)
+    out = np.empty((4, x.shape[1]))
+    _ROW_KERNELS[method](_lumped(p), x, t1, t2, d, float(dt), out)
+    return out
+
+
+def stage_disturbance(disturbance, t, dt: float) -> np.ndarray:
+    """Stack ``disturbance(t) -> (N, 2) or (2,)`` at t, t + dt/2, t + dt into d of shape (6, N)."""
+    parts = [np.asarray(disturbance(tt), np.float64) for tt in (t, t + 0.5 * dt, t + dt)]
+    n = max(np.shape(t)[0] if np.ndim(t) else 1, *(pp.shape[0] if pp.ndim == 2 else 1 for pp in parts))
+    return np.concatenate([np.broadcast_to(pp, (n, 2)).T for pp in parts])
+
+
+def step_batched(arm: TwoLinkArm, q, dq, tau, t, dt, disturbance, method: str = "rk4"):
+    """Advance (q, dq) of shape (N, 2) by ``dt`` [s] under the held torque ``tau`` (N, 2);
+    ``disturbance(t) -> (N, 2)`` (or (2,)) is evaluated at the stage times, t of shape (N,) or scalar."""
+    q, dq, tau = (np.asarray(v, np.float64) for v in (q, dq, tau))
+    x = np.concatenate([q, dq], axis=1).T.copy()
+    d = stage_disturbance(disturbance, t, dt)
+    x = step_rows(arm.params, x, tau[:, 0].copy(), tau[:, 1].copy(), np.ascontiguousarray(d), dt, method)
+    return x[0:2].T.copy(), x[2:4].T.copy()
+
+
+def step_scalar(p: ArmParams, q1, q2, dq1, dq2, t1, t2, t, dt, disturbance, method: str = "rk4"):
+    """One step of one arm on Python floats; ``disturbance(t) -> (d1, d2)``, evaluated at the
+    scheme's stage times. The vector env runs the same function compiled (agreement is tested)."""
+    scheme = _scheme(method)
+    if scheme is euler_step:
+        d = disturbance(t)
+    else:
+        d = (*disturbance(t), *disturbance(t + 0.5 * dt), *disturbance(t + dt))
+    return scheme(_lumped(p), q1, q2, dq1, dq2, t1, t2, d, dt)

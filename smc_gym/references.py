@@ -99,6 +99,14 @@ class PointToPointReference:
         return self.q_start + self.delta * s, self.delta * ds, self.delta * dds
 
 
+def reference_columns(ref, t):
+    """(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2): floats for one shared time t, else (N,) columns."""
+    if isinstance(t, float):
+        return ref.scalar(t)
+    qd, dqd, ddqd = ref.batch(t)
+    return qd[:, 0], qd[:, 1], dqd[:, 0], dqd[:, 1], ddqd[:, 0], ddqd[:, 1]
+
+
 def make_reference(cfg: ReferenceConfig):
     """The reference object for ``cfg.kind``."""
     return {"sine": SineReference, "point-to-point": PointToPointReference}[cfg.kind](cfg)

@@ -1,0 +1,162 @@
+"""Speed benchmark: ratios against Gymnasium's own environments, measured in one process.
+
+    python -m smc_gym.bench [--repeats 5] [--out leaderboard/bench.md]
+
+Rows (DESIGN.md section 6; the targets are those of issues 2 and 3):
+
+- single env: steps/s of ``gym.make("TwoLinkTracking-v0")`` / steps/s of ``gym.make("Acrobot-v1")``
+  (both with gym.make's default wrappers), target >= 3;
+- vector env, N = 1024: env-steps/s of our native vector env / those of
+  ``gym.make_vec("CartPole-v1", 1024, vectorization_mode="vector_entry_point")``, target >= 0.5;
+- closed loop: time of 10,000 Acrobot-v1 steps / time of a 10 s case1 episode (10,000 steps) of the
+  ``proposed`` controller on the single env, target >= 1/3 (the closed loop costs at most 3x);
+- batched predict: env-steps/s of ``proposed`` on the vector env (N = 1024, predict included)
+  / CartPole's vector env, reported without a target.
+
+Each measurement alternates ours and the reference ``--repeats`` times and keeps the best of each,
+which makes the ratio robust to other load on the machine. Absolute numbers are printed for scale
+only; the ratios are what the project tracks.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import smc_gym  # noqa: F401  (registers the env)
+
+N_SINGLE = 10_000
+N_VEC = 1024
+
+
+def _time_single(env_id: str, action, n: int, **kw) -> float:
+    env = gym.make(env_id, **kw)
+    env.reset(seed=0)
+    step, reset = env.step, env.reset
+    t = time.perf_counter()
+    for _ in range(n):
+        _, _, term, trunc, _ = step(action)
+        if term or trunc:
+            reset()
+    return time.perf_counter() - t
+
+
+def _time_vector(env_id: str, action, n_steps: int, **kw) -> float:
+    venv = gym.make_vec(env_id, num_envs=N_VEC, vectorization_mode="vector_entry_point", **kw)
+    venv.reset(seed=0)
+    step = venv.step
+    t = time.perf_counter()
+    for _ in range(n_steps):
+        step(action)
+    return time.perf_counter() - t
+
+
+def _time_closed_loop(policy_name: str, vector: bool) -> float:
+    from .policies import make_policy
+
+    if vector:
+        env = gym.make_vec("TwoLinkTracking-v0", num_envs=N_VEC, vectorization_mode="vector_entry_point")
+        n = 200
+    else:
+        env = gym.make("TwoLinkTracking-v0")
+        n = env.unwrapped.max_steps
+    policy = make_policy(policy_name, env)
+    obs, _ = env.reset(seed=0)
+    state = None
+    t = time.perf_counter()
+    for _ in range(n):
+        action, state = policy.predict(obs, state=state, deterministic=True)
+        obs, *_ = env.step(action)
+    return time.perf_counter() - t
+
+
+def _best_pair(ours, ref, repeats: int) -> tuple[float, float]:
+    """Best (minimum) time of each over ``repeats`` alternating runs."""
+    t_ours, t_ref = [], []
+    for _ in range(repeats):
+        t_ours.append(ours())
+        t_ref.append(ref())
+    return min(t_ours), min(t_ref)
+
+
+def run(repeats: int) -> list[dict]:
+    rows = []
+    a2 = np.zeros(2, np.float32)
+    t_ours, t_ref = _best_pair(lambda: _time_single("TwoLinkTracking-v0", a2, N_SINGLE),
+                               lambda: _time_single("Acrobot-v1", 1, N_SINGLE), repeats)
+    rows.append(dict(what="single env steps/s", ours=N_SINGLE / t_ours, reference="Acrobot-v1",
+                     ref=N_SINGLE / t_ref, ratio=t_ref / t_ours, target=3.0))
+
+    steps = 300
+    av = np.zeros((N_VEC, 2), np.float32)
+    ac = np.zeros(N_VEC, np.int64)
+    t_ours, t_ref = _best_pair(lambda: _time_vector("TwoLinkTracking-v0", av, steps),
+                               lambda: _time_vector("CartPole-v1", ac, steps), repeats)
+    rows.append(dict(what=f"vector env (N={N_VEC}) env-steps/s", ours=N_VEC * steps / t_ours,
+                     reference="CartPole-v1 vector", ref=N_VEC * steps / t_ref, ratio=t_ref / t_ours,
+                     target=0.5))
+    try:
+        import smc_gym.policies  # noqa: F401
+    except ImportError as exc:  # the controller package is optional for the env rows
+        print(f"closed-loop rows skipped: {exc}", file=sys.stderr)
+        return rows
+    t_ours, t_ref = _best_pair(lambda: _time_closed_loop("proposed", vector=False),
+                               lambda: _time_single("Acrobot-v1", 1, N_SINGLE), repeats)
+    rows.append(dict(what="closed loop: proposed, 10 s case1 episode, steps/s", ours=N_SINGLE / t_ours,
+                     reference="Acrobot-v1 (10,000 steps)", ref=N_SINGLE / t_ref, ratio=t_ref / t_ours,
+                     target=1 / 3))
+    t_ours, t_ref = _best_pair(lambda: _time_closed_loop("proposed", vector=True),
+                               lambda: _time_vector("CartPole-v1", ac, 200), repeats)
+    rows.append(dict(what=f"closed loop: proposed + vector env (N={N_VEC}) env-steps/s",
+                     ours=N_VEC * 200 / t_ours, reference="CartPole-v1 vector", ref=N_VEC * 200 / t_ref,
+                     ratio=t_ref / t_ours, target=None))
+    return rows
+
+
+def to_markdown(rows: list[dict], repeats: int) -> str:
+    lines = [
+        "# smc-gym speed benchmark",
+        "",
+        f"`python -m smc_gym.bench --repeats {repeats}`; ratio = ours / reference in one process "
+        f"(best of {repeats} alternating runs); higher is faster.",
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"gymnasium {gym.__version__}, numpy {np.__version__}.",
+        "",
+        "| measurement | ours | reference | reference value | ratio | target | met |",
+        "|---|---:|---|---:|---:|---:|:---:|",
+    ]
+    for r in rows:
+        target = "-" if r["target"] is None else f">= {r['target']:.2f}"
+        met = "-" if r["target"] is None else ("yes" if r["ratio"] >= r["target"] else "NO")
+        lines.append(f"| {r['what']} | {r['ours']:,.0f} | {r['reference']} | {r['ref']:,.0f} | "
+                     f"{r['ratio']:.2f} | {target} | {met} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m smc_gym.bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=5, help="alternating runs per row (default 5)")
+    parser.add_argument("--out", default="leaderboard/bench.md", help="markdown table to write")
+    args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error(f"--repeats={args.repeats}: must be >= 1")
+    out = Path(args.out)
+    if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
+        parser.error(f"--out {args.out}: directory {str(out.parent)!r} does not exist or is not writable")
+    text = to_markdown(run(args.repeats), args.repeats)
+    print(text)
+    with tempfile.NamedTemporaryFile("w", dir=out.parent, delete=False, suffix=".tmp") as f:
+        f.write(text)
+    os.replace(f.name, out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Scenario YAML -> frozen, validated dataclasses; clear errors for bad input."""
+import dataclasses
+
+import pytest
+
+from smc_gym.config_io import ConfigError
+from smc_gym.scenarios import Scenario, load_scenario, scenario_names
+
+
+def test_shipped_scenarios_load_and_match_design():
+    assert set(scenario_names()) >= {"case1", "case2", "light-arm", "mismatch", "initial-conditions"}
+    c1 = load_scenario("case1")
+    assert c1.arm == "heavy" and c1.q0 == (0.2, 0.8) and c1.dq0 == (0.0, 0.0)
+    assert c1.dt == 1e-3 and c1.max_steps == 10_000 and c1.disturbance.kind == "paper"
+    assert not c1.noise.enabled and not c1.has_mismatch
+    c2 = load_scenario("case2")
+    assert c2.noise.sigma_q == (1e-3, 1e-3) and c2.noise.sigma_dq == (1e-2, 1e-2)
+    assert dataclasses.replace(c2, noise=c1.noise, name="case1", description=c1.description) == c1
+    assert load_scenario("light-arm").plant().params.as_array().tolist() == [2.9, 0.76, 0.87, 3.04, 0.87]
+    assert load_scenario("mismatch").has_mismatch
+    assert len(load_scenario("initial-conditions").initial_conditions) >= 3
+
+
+def test_scenarios_are_frozen_and_round_trip():
+    s = load_scenario("case2")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.dt = 0.1
+    assert Scenario.from_dict(s.to_dict()) == s
+
+
+def test_overrides_merge_nested_sections():
+    s = load_scenario("case1", horizon=2.0, noise={"sigma_q": [0.01, 0.0]}, disturbance="step")
+    assert s.max_steps == 2000 and s.noise.sigma_q == (0.01, 0.0) and s.noise.sigma_dq == (0.0, 0.0)
+    assert s.disturbance.kind == "step" and s.disturbance.t_on == 1.0
+
+
+@pytest.mark.parametrize(
+    "overrides,expected",
+    [
+        ({"dt": -1.0}, r"dt=-1.0: allowed 0 < dt <= 0.1 s"),
+        ({"wobble": 1}, r"wobble: unknown key; allowed: name, description"),
+        ({"noise": {"sigma_q": [1e-3, -1.0]}}, r"noise.sigma_q=\[0.001, -1.0\]: must be >= 0"),
+        ({"arm": "huge"}, r"arm='huge': allowed presets: heavy, light"),
+        ({"disturbance": {"kind": "gust"}}, r"disturbance.kind='gust': allowed: none, paper, step, random"),
+        ({"q0": [1.0, "a"]}, r"q0\[1\]: expected a number, got 'a'"),
+        ({"tau_max": [100.0, 0.0]}, r"tau_max=\[100.0, 0.0\]: must be finite and > 0"),
+        ({"substeps": 1.5}, r"substeps: expected an integer"),
+        ({"arm": [1.0, 1.0, 2.0, 1.0, 1.0]}, r"need p1\*p2 > p3\^2"),
+        ({"reference": {"kind": "point-to-point", "duration": 0.0}}, r"reference.duration=0.0: must be > 0"),
+    ],
+)
+def test_bad_values_name_the_field_value_and_allowed_range(overrides, expected):
+    with pytest.raises(ConfigError, match=expected):
+        load_scenario("case1", **overrides)
+
+
+def test_malformed_yaml_and_unknown_keys_in_files(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\ndt: [0.001\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: line \d+, column \d+: malformed YAML"):
+        load_scenario(bad)
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("name: x\nhorizn: 2.0\n")
+    with pytest.raises(ConfigError, match="horizn: unknown key"):
+        load_scenario(unknown)
+    with pytest.raises(ConfigError, match="unknown scenario 'nope'; known: case1, case2"):
+        load_scenario("nope")
