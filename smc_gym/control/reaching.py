@@ -90,6 +90,7 @@ class ArctanReachingLaw(_Law):
         return self._N(np.abs(np.asarray(s, dtype=np.float64)))
 
     def _N(self, abs_s):
+        """N from |s|, Eq. (16) as h4 arctan2(1, h2 |s|^h3) (= h4 (pi/2 - arctan(h2 |s|^h3)))."""
         return self._h4 * np.arctan2(1.0, self._h2 * abs_s ** self._h3)  # Eq. (16), h1 = pi/2
 
     def rate(self, s, abs_s, sgn_s):
@@ -142,6 +143,7 @@ class VariableRateReachingLaw(_Law):
         return self._F(np.abs(np.asarray(s, dtype=np.float64)))
 
     def _F(self, abs_s):
+        """F from |s|, Eq. (55) with arccot x = arctan2(1, x) for x >= 0."""
         return self._f3 * np.arctan2(1.0, self._f2 * abs_s ** self._f1)  # Eq. (55): arccot x = arctan2(1, x)
 
     def rate(self, s, abs_s, sgn_s):

@@ -206,6 +206,7 @@ class FixedTimeSurface(_Piecewise):
         return self._n2.copy()
 
     def _alpha_pair(self, e, e_dot, abs_e):
+        """(alpha, alpha_dot): alpha = c1 e + c2 sig^a1(e) (Eq. 4), alpha_dot below Eq. (17)."""
         pa1 = abs_e ** self._a1m1  # |e|^(a1-1), a1 > 1: finite at e = 0
         alpha = (self._c1 + self._c2 * pa1) * e  # Eq. (4): c1 e + c2 |e|^a1 sign(e)
         alpha_dot = (self._c1 + self._a1c2 * pa1) * e_dot  # Eq. (17): c1 e_dot + a1 c2 |e|^(a1-1) e_dot
@@ -246,6 +247,7 @@ class NonsingularTerminalSurface(_Piecewise):
         return self._n2.copy()
 
     def _alpha_pair(self, e, e_dot, abs_e):
+        """(alpha, alpha_dot) = (c1 e, c1 e_dot): the linear part of Eq. (50) and its term in Eq. (53)."""
         return self._c1 * e, self._c1 * e_dot  # Eq. (50) and Eq. (53): alpha = c1 e, alpha_dot = c1 e_dot
 
 
