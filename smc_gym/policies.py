@@ -23,6 +23,30 @@ The SMC predict contract:
 * returns the action tau / tau_max clipped to [-1, 1] as float32, (n_envs, 2) or (2,), and the new state
   (n_envs, 3, 2) (always with the batch axis, a new array). The policy object keeps no episode state;
   ``deterministic`` is accepted and ignored (the SMCs are deterministic).
+
+Usage::
+
+    env = gym.make("TwoLinkTracking-v0", scenario="case1")
+    policy = make_policy("proposed", env)
+    obs, _ = env.reset(seed=0)
+    state = None                                    # v_hat(0) = 0
+    while True:
+        action, state = policy.predict(obs, state)
+        obs, reward, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+
+On the native vector env (Gymnasium's NEXT_STEP autoreset: the step after a row ends returns that
+row's first observation), flag the rows that were just reset::
+
+    obs, _ = venv.reset(seed=0)
+    state, ended = None, np.zeros(venv.num_envs, bool)
+    for _ in range(n_steps):
+        action, state = policy.predict(obs, state, episode_start=ended)
+        obs, reward, terminated, truncated, info = venv.step(action)
+        ended = terminated | truncated             # these rows restart on the next step
+
+SB3's ``evaluate_policy`` and VecEnvs pass ``episode_start`` themselves.
 """
 from __future__ import annotations
 

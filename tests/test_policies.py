@@ -244,3 +244,36 @@ def test_rollout_vector_env_equals_single_env():
             o, *_ = single.step(a)
         np.testing.assert_allclose(o, obs[i], rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(s[0], state[i], rtol=1e-9, atol=1e-15)
+
+
+def test_pickle_round_trip(env):
+    import copy
+    import pickle
+
+    policy = make_policy("controller2", env)
+    obs = _observations(8)
+    a, s = policy.predict(obs)
+    for clone in (pickle.loads(pickle.dumps(policy)), copy.deepcopy(policy)):
+        a2, s2 = clone.predict(obs)
+        np.testing.assert_array_equal(a, a2)
+        np.testing.assert_array_equal(s, s2)
+
+
+def test_native_vector_env_loop_with_autoreset():
+    """The documented loop: rows that ended restart from v_hat = 0 on the step after (NEXT_STEP)."""
+    venv = gym.make_vec("TwoLinkTracking-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        scenario="case1", horizon=0.05)
+    policy = make_policy("proposed", venv)
+    obs, _ = venv.reset(seed=0)
+    state, ended = None, np.zeros(2, bool)
+    resets = 0
+    for _ in range(120):
+        action, state = policy.predict(obs, state, episode_start=ended)
+        if ended.any():
+            resets += 1
+            # the state computed from a fresh episode's first observation equals a fresh start's
+            _, fresh = policy.predict(obs[ended], None)
+            np.testing.assert_array_equal(state[ended], fresh)
+        obs, _, terminated, truncated, _ = venv.step(action)
+        ended = terminated | truncated
+    assert resets == 2  # 50-step episodes: rows reset after steps 50 and 101
