@@ -1,0 +1,142 @@
+r"""Tracking metrics of one batch of episodes, per run and joint, over every control step.
+
+All functions take arrays with the time axis first, shape (T, ...) (T samples, one per control step,
+taken *after* the step: sample k is the state at t_k = (k + 1) dt), and reduce over it. The
+evaluator passes ``info["tracking_error"]`` (the true error e = q - q_d of the plant, not the noisy
+measurement), ``info["torque"]`` (the applied torque) and the policy's action, shape (T, N, 2).
+
+=============================  =========  ==================================================================
+column                         unit       definition
+=============================  =========  ==================================================================
+rmse_deg                       deg        sqrt(sum_k e_k^2 / T), Eq. (58) of Zhang et al. (2022)
+aae_deg                        deg        sum_k |e_k| / T, Eq. (59)
+settling_time_s                s          t_k of the last sample with |e_k| >= threshold: after it |e| stays
+                                          below the threshold to the end of the episode. 0 if no sample
+                                          reaches the threshold; inf if the last sample does (not settled)
+max_err_2nd_half_deg           deg        max |e_k| over the second half of the samples (k >= T // 2)
+control_effort_N2m2s           N^2 m^2 s  sum_k tau_k^2 dt, the integral of tau^2 under the zero-order hold
+chattering_Nm                  N m        sum_k |tau_(k+1) - tau_k|, the total variation of the torque
+saturation_frac                -          fraction of steps with |a_k| >= 1 (the torque at its limit)
+=============================  =========  ==================================================================
+
+Rows that ended early (termination) are reduced over their own samples only: pass ``n_steps``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "Metric", "METRICS", "DEFAULT_SETTLE_THRESHOLD_DEG", "rmse_deg", "aae_deg", "settling_time",
+    "max_error_second_half_deg", "control_effort", "chattering", "saturation_fraction", "episode_metrics",
+]
+
+#: [deg] default settling band: |e| < 0.5 deg. The paper's arm keeps joint 2 within ~0.1-0.2 deg of the
+#: reference in steady state under its disturbance (proposed, controller 2), so a tighter band would
+#: measure the disturbance ripple rather than the convergence.
+DEFAULT_SETTLE_THRESHOLD_DEG = 0.5
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One metric column: its CSV name, unit, whether lower is better, and a one-line description."""
+
+    column: str
+    unit: str
+    label: str
+    description: str
+
+
+METRICS: tuple[Metric, ...] = (
+    Metric("rmse_deg", "deg", "RMSE", "root-mean-square tracking error, Eq. (58)"),
+    Metric("aae_deg", "deg", "AAE", "average absolute tracking error, Eq. (59)"),
+    Metric("settling_time_s", "s", "settling", "last time |e| >= the settling threshold (inf: not settled)"),
+    Metric("max_err_2nd_half_deg", "deg", "max|e| 2nd half", "max |e| over the second half of the episode"),
+    Metric("control_effort_N2m2s", "N^2 m^2 s", "effort", "integral of tau^2 dt"),
+    Metric("chattering_Nm", "N m", "chattering", "total variation of the torque, sum |tau_(k+1) - tau_k|"),
+    Metric("saturation_frac", "-", "saturation", "fraction of steps with the torque at its limit"),
+)
+
+
+def rmse_deg(e: np.ndarray) -> np.ndarray:
+    """RMSE of Eq. (58) in degrees over axis 0; ``e`` in rad."""
+    e = np.asarray(e, dtype=np.float64)
+    return np.degrees(np.sqrt(np.mean(e * e, axis=0)))  # Eq. (58)
+
+
+def aae_deg(e: np.ndarray) -> np.ndarray:
+    """AAE of Eq. (59) in degrees over axis 0; ``e`` in rad."""
+    return np.degrees(np.mean(np.abs(np.asarray(e, dtype=np.float64)), axis=0))  # Eq. (59)
+
+
+def settling_time(e: np.ndarray, dt: float, threshold: float) -> np.ndarray:
+    """Settling time [s] over axis 0: t_k = (k + 1) dt of the last sample with |e_k| >= ``threshold``
+    (same unit as ``e``); 0.0 if there is none, inf if it is the last sample."""
+    above = np.abs(np.asarray(e, dtype=np.float64)) >= threshold
+    T = above.shape[0]
+    # index of the last exceedance, -1 where there is none
+    last = T - 1 - np.argmax(above[::-1], axis=0)
+    last = np.where(above.any(axis=0), last, -1)
+    t = (last + 1) * float(dt)
+    return np.where(last == T - 1, np.inf, np.where(last < 0, 0.0, t))
+
+
+def max_error_second_half_deg(e: np.ndarray) -> np.ndarray:
+    """max |e| [deg] over samples k >= T // 2."""
+    e = np.asarray(e, dtype=np.float64)
+    return np.degrees(np.max(np.abs(e[e.shape[0] // 2:]), axis=0))
+
+
+def control_effort(tau: np.ndarray, dt: float) -> np.ndarray:
+    """Integral of tau^2 dt [N^2 m^2 s] under the zero-order hold: sum_k tau_k^2 dt."""
+    tau = np.asarray(tau, dtype=np.float64)
+    return np.sum(tau * tau, axis=0) * float(dt)
+
+
+def chattering(tau: np.ndarray) -> np.ndarray:
+    """Total variation of the torque [N m]: sum_k |tau_(k+1) - tau_k| (0 for a single sample)."""
+    tau = np.asarray(tau, dtype=np.float64)
+    return np.sum(np.abs(np.diff(tau, axis=0)), axis=0)
+
+
+def saturation_fraction(action: np.ndarray) -> np.ndarray:
+    """Fraction of samples with |a| >= 1 (the applied torque at +-tau_max)."""
+    return np.mean(np.abs(np.asarray(action, dtype=np.float64)) >= 1.0, axis=0)
+
+
+def episode_metrics(e: np.ndarray, tau: np.ndarray, action: np.ndarray, dt: float,
+                    n_steps: np.ndarray | None = None,
+                    settle_threshold_deg: float = DEFAULT_SETTLE_THRESHOLD_DEG) -> dict[str, np.ndarray]:
+    """Every metric of :data:`METRICS` for a batch: ``e``, ``tau``, ``action`` of shape (T, N, 2) ->
+    {column: (N, 2)}. Row i is reduced over its first ``n_steps[i]`` samples (default: all T)."""
+    e, tau, action = (np.asarray(x, dtype=np.float64) for x in (e, tau, action))
+    if e.ndim != 3 or e.shape[2] != 2 or tau.shape != e.shape or action.shape != e.shape:
+        raise ValueError(f"expected e, tau, action of one shape (T, N, 2); got {e.shape}, {tau.shape}, {action.shape}")
+    T, N, _ = e.shape
+    n_steps = np.full(N, T) if n_steps is None else np.asarray(n_steps)
+    if n_steps.shape != (N,) or np.any(n_steps < 1) or np.any(n_steps > T):
+        raise ValueError(f"n_steps: expected ({N},) integers in 1..{T}")
+    threshold = np.radians(settle_threshold_deg)
+
+    def reduce(e_, tau_, a_):
+        return {
+            "rmse_deg": rmse_deg(e_),
+            "aae_deg": aae_deg(e_),
+            "settling_time_s": settling_time(e_, dt, threshold),
+            "max_err_2nd_half_deg": max_error_second_half_deg(e_),
+            "control_effort_N2m2s": control_effort(tau_, dt),
+            "chattering_Nm": chattering(tau_),
+            "saturation_frac": saturation_fraction(a_),
+        }
+
+    full = n_steps == T
+    out = {m.column: np.empty((N, 2)) for m in METRICS}
+    if full.any():  # the common case: one vectorized reduction over all full-length rows
+        for name, v in reduce(e[:, full], tau[:, full], action[:, full]).items():
+            out[name][full] = v
+    for i in np.flatnonzero(~full):  # rows that ended early, over their own samples
+        n = int(n_steps[i])
+        for name, v in reduce(e[:n, i], tau[:n, i], action[:n, i]).items():
+            out[name][i] = v
+    return out
