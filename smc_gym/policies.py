@@ -190,7 +190,8 @@ class SMCPolicy:
         else:
             tau, v_next, _ = self.controller.step(obs[:, OBS_Q], obs[:, OBS_DQ], obs[:, OBS_DDQD], obs[:, OBS_E],
                                                   obs[:, OBS_EDOT], v_hat)
-        action = np.clip(tau * self._inv_tau_max, -1.0, 1.0).astype(np.float32)
+        # clip to the action space (np.minimum/np.maximum: same result as np.clip, cheaper for 2 values)
+        action = np.minimum(np.maximum(tau * self._inv_tau_max, -1.0), 1.0).astype(np.float32)
         if not single and n == 1:
             action = action[None]
         return action, v_next

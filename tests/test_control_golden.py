@@ -143,3 +143,38 @@ def test_torque_golden(name, state):
     action, state = policy.predict(obs, arrays["v_hat"][None])
     np.testing.assert_allclose(action, (tau_ref / 1000.0).clip(-1, 1).astype(np.float32), rtol=1e-6)
     np.testing.assert_allclose(state[0], v_ref, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["proposed", "controller2", "controller3", "controller4"])
+def test_zero_error_gives_the_computed_torque(name):
+    """e = e_dot = 0: s = 0, terms = 0, reaching = 0, sign(0) = 0, so tau = M ddq_d + C dq + G exactly,
+    with no floating-point warning (no |e|^(a2-1) at e = 0)."""
+    arm = _arm()
+    ctrl = SlidingModeController(load_controller_config(name), arm, dt=1e-3)
+    q, dq, ddq_d = np.array([0.4, -1.0]), np.array([1.5, -0.3]), np.array([-9.0, 9.0])
+    v_hat = np.full((3, 2), 0.7)
+    with np.errstate(divide="raise", invalid="raise", over="raise"):
+        tau, v_next, s = ctrl.step(q, dq, ddq_d, np.zeros(2), np.zeros(2), v_hat)
+    assert np.all(s == 0)
+    np.testing.assert_allclose(tau, arm.inverse_dynamics(q, dq, ddq_d), rtol=1e-13)
+    np.testing.assert_allclose(v_next, v_hat * (1 - 1e-3 * 0.008 * 0.01), rtol=1e-15)  # leakage only
+
+
+def test_boundary_layer_makes_the_compensation_continuous():
+    arm = _arm()
+    sign = SlidingModeController(load_controller_config("proposed"), arm, dt=1e-3)
+    sat = SlidingModeController(load_controller_config("proposed", boundary_layer=[0.1, 0.0]), arm, dt=1e-3)
+    s = np.array([[1e-9, 1e-9], [-1e-9, -1e-9], [0.05, 0.05], [0.3, -0.3]])
+    np.testing.assert_array_equal(sign.switch(s, np.sign(s)), np.sign(s))
+    np.testing.assert_allclose(sat.switch(s, np.sign(s))[:, 0], [1e-8, -1e-8, 0.5, 1.0])  # sat(s / 0.1)
+    np.testing.assert_array_equal(sat.switch(s, np.sign(s))[:, 1], np.sign(s[:, 1]))  # joint 2: off
+    # the torque jump across s = 0 vanishes with the layer (joint 1) and stays with sign(s)
+    q, dq = np.array([0.3, 1.1]), np.array([0.8, -1.2])
+    v_hat = np.full((3, 2), 0.5)
+
+    def tau_at(ctrl, e_dot1):  # s1 = e_dot1 crosses 0, joint 2 held at s2 = 0.5
+        return ctrl.step(q, dq, np.zeros(2), np.zeros(2), np.array([e_dot1, 0.5]), v_hat)[0]
+
+    jump_sign = np.abs(tau_at(sign, 1e-12) - tau_at(sign, -1e-12))
+    jump_sat = np.abs(tau_at(sat, 1e-12) - tau_at(sat, -1e-12))
+    assert jump_sign.min() > 1.0 and jump_sat.max() < 1e-3  # what is left: k2 |s|^b2 sign(s), |s|^0.5 = 1e-6

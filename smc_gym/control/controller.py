@@ -229,7 +229,9 @@ def load_controller_config(name_or_path: str | os.PathLike | ControllerConfig = 
     if isinstance(name_or_path, ControllerConfig):
         return name_or_path.with_overrides(**overrides)
     path = resolve_config("controllers", name_or_path)
-    cfg = ControllerConfig.from_dict(load_yaml(path), str(path))
+    data = load_yaml(path)
+    data.setdefault("name", path.stem)  # a file without a name is named after itself
+    cfg = ControllerConfig.from_dict(data, str(path))
     return cfg.with_overrides(**overrides)
 
 
