@@ -1,0 +1,167 @@
+"""SB3 callbacks: a tqdm progress bar and the periodic tracking evaluation that keeps the best model.
+
+The evaluation runs the *deployed* agent (:class:`~smc_gym.rl.deploy.AgentPolicy`: the current
+network, a frozen copy of the normalization statistics and, for residual agents, a fresh base policy)
+for one deterministic episode of each evaluation scenario on the standard env, acting at every control
+period, and scores it like the evaluator: RMSE and AAE in degrees over info["tracking_error"] of every
+step (Eq. 58-59). The first scenario's mean RMSE over both joints picks the best model, which is saved
+(model.zip and vecnormalize.pkl) as soon as it is found.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from .config import AgentConfig
+from .deploy import AgentPolicy, ObsNormalizer
+
+
+def tracking_metrics(errors: np.ndarray) -> dict[str, float]:
+    """RMSE and AAE per joint in degrees (Eq. 58-59) of true errors ``errors`` (T, 2) in rad."""
+    from ..metrics import aae_deg, rmse_deg  # the evaluator's definitions
+
+    rmse, aae = rmse_deg(errors), aae_deg(errors)
+    return {"rmse_q1": float(rmse[0]), "rmse_q2": float(rmse[1]), "rmse_mean": float(rmse.mean()),
+            "aae_q1": float(aae[0]), "aae_q2": float(aae[1])}
+
+
+def run_episode(policy: Any, env: Any, seed: int) -> dict[str, float]:
+    """One deterministic episode of ``policy`` on single env ``env``; tracking metrics, return, failure."""
+    obs, _ = env.reset(seed=seed)
+    state, errors, ret, failure = None, [], 0.0, None
+    while True:
+        action, state = policy.predict(obs, state, None, True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        errors.append(info["tracking_error"])
+        ret += reward
+        if terminated or truncated:
+            failure = info.get("failure")
+            break
+    m = tracking_metrics(np.array(errors))
+    if failure is not None:  # an episode cut short by a failure must never look good
+        m = {k: math.inf for k in m}
+    m.update({"return": float(ret), "steps": len(errors), "failed": failure is not None})
+    return m
+
+
+class ProgressBar(BaseCallback):
+    """tqdm progress bar over control periods (SB3's own needs `rich`, which is optional)."""
+
+    def __init__(self, total: int, action_repeat: int = 1, enabled: bool = True):
+        super().__init__()
+        self.total, self.k, self.enabled = total, action_repeat, enabled
+        self.bar = None
+
+    def _on_training_start(self) -> None:
+        if self.enabled:
+            from tqdm.auto import tqdm
+
+            tty = sys.stderr.isatty()
+            self.bar = tqdm(total=self.total, unit="step", unit_scale=True, dynamic_ncols=True,
+                            mininterval=0.5 if tty else 30.0, file=sys.stderr, desc="train")
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(min(self.model.num_timesteps * self.k, self.total) - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def write(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.write(text, file=sys.stderr)
+        else:
+            print(text, file=sys.stderr)
+
+
+class TrackingEvalCallback(BaseCallback):
+    """Every ``config.eval_freq`` control periods (and at the end): evaluate, log a CSV row, keep the best.
+
+    Args:
+        config: the run's AgentConfig.
+        make_env: scenario name -> single evaluation env (standard env, full or eval_horizon).
+        make_base: env -> base policy (or None for pure RL).
+        vecnormalize: the training VecNormalize (or None).
+        workdir: where model.zip / vecnormalize.pkl of the best model go.
+        log: a callable taking one line of text.
+    """
+
+    def __init__(self, config: AgentConfig, make_env: Callable[[str], Any], make_base: Callable[[Any], Any],
+                 vecnormalize: Any, workdir: Path, log: Callable[[str], None] = print):
+        super().__init__()
+        self.config = config
+        self.scenarios = config.evaluation_scenarios
+        self.envs = {name: make_env(name) for name in self.scenarios}
+        self.make_base = make_base
+        self.vecnormalize = vecnormalize
+        self.workdir = Path(workdir)
+        self.log = log
+        self.k = config.action_repeat
+        self.next_eval = config.eval_freq
+        self.rows: list[dict[str, Any]] = []
+        self.best: float = math.inf
+        self.best_step: int | None = None
+        self.t0 = time.perf_counter()
+        self.eval_seconds = 0.0
+
+    @property
+    def steps(self) -> int:
+        return int(self.model.num_timesteps * self.k)
+
+    def _on_training_start(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.steps >= self.next_eval:
+            while self.next_eval <= self.steps:
+                self.next_eval += self.config.eval_freq
+            self.evaluate()
+        return True
+
+    def _on_training_end(self) -> None:
+        if not self.rows or self.rows[-1]["timesteps"] != self.steps:
+            self.evaluate()
+
+    def policy_now(self, env: Any) -> AgentPolicy:
+        normalizer = ObsNormalizer.from_vecnormalize(self.vecnormalize) if self.vecnormalize is not None else None
+        return AgentPolicy(self.model, self.config, base=self.make_base(env), normalizer=normalizer)
+
+    def evaluate(self) -> dict[str, Any]:
+        t = time.perf_counter()
+        was_training = self.model.policy.training
+        self.model.policy.set_training_mode(False)
+        row: dict[str, Any] = {"timesteps": self.steps, "wall_time_s": round(t - self.t0, 3)}
+        ep = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
+        row["train_episode_return"] = float(np.mean(ep)) if ep else math.nan
+        parts = []
+        for name, env in self.envs.items():
+            m = run_episode(self.policy_now(env), env, self.config.seed)
+            for key in ("rmse_q1", "rmse_q2", "rmse_mean", "aae_q1", "aae_q2", "return"):
+                row[f"{name}/{key}"] = m[key]
+            parts.append(f"{name} RMSE [{m['rmse_q1']:.4g}, {m['rmse_q2']:.4g}] deg"
+                         + (" FAILED" if m["failed"] else ""))
+        score = row[f"{self.scenarios[0]}/rmse_mean"]
+        improved = score < self.best or self.best_step is None
+        row["best"] = bool(improved)
+        if improved:
+            self.best, self.best_step = score, self.steps
+            self.model.save(self.workdir / "model.zip")
+            if self.vecnormalize is not None:
+                self.vecnormalize.save(str(self.workdir / "vecnormalize.pkl"))
+        self.model.policy.set_training_mode(was_training)
+        self.rows.append(row)
+        self.eval_seconds += time.perf_counter() - t
+        self.log(f"eval @ {self.steps} steps: " + "; ".join(parts) + (" (best)" if improved else ""))
+        return row
+
+
+__all__ = ["TrackingEvalCallback", "ProgressBar", "tracking_metrics", "run_episode"]

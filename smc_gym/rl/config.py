@@ -1,0 +1,272 @@
+"""Agent configs: configs/agents/<agent>.yaml -> a frozen, validated :class:`AgentConfig`.
+
+The layout follows rl-baselines3-zoo (``n_timesteps``, ``n_envs``, ``policy``, ``policy_kwargs``,
+``normalize``, the algorithm's hyperparameters), with the smc-gym specifics on top: the scenario, the
+residual base, the training horizon and the periodic tracking evaluation. Unknown keys, wrong types and
+out-of-range values are :class:`~smc_gym.config_io.ConfigError` s naming the field.
+
+Example (configs/agents/residual-sac.yaml)::
+
+    algo: sac
+    residual: proposed        # base policy from make_policy; null = pure RL
+    beta: 0.05                # a = clip(a_base + beta * a_rl, -1, 1), i.e. tau = tau_base + beta tau_max a_rl
+    scenario: light-arm
+    train_horizon: 3.0        # [s] episodes during training only; evaluation runs the full scenario
+    n_timesteps: 100000
+    policy_kwargs: {net_arch: [64, 64], activation_fn: relu}
+    hyperparams: {learning_rate: 3.0e-4, batch_size: 256, gamma: 0.99}
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from ..config_io import ConfigError, from_mapping, load_yaml, resolve_config
+
+ALGOS = ("ppo", "sac")
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
+
+
+def _require(where: str, ok: bool, name: str, value: Any, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(f"{where}{name}={value!r}: {allowed}")
+
+
+@dataclass(frozen=True)
+class PolicyKwargs:
+    """Network of the SB3 ``MlpPolicy`` (actor and critics share the layout)."""
+
+    net_arch: tuple[int, ...] = (64, 64)  #: hidden layer sizes
+    activation_fn: str = "tanh"  #: one of ACTIVATIONS
+    log_std_init: float | None = None  #: initial log std of the Gaussian (PPO, SAC); None = SB3 default
+    ortho_init: bool | None = None  #: PPO orthogonal init; None = SB3 default
+
+    def __post_init__(self) -> None:
+        w = "policy_kwargs."
+        _require(w, len(self.net_arch) >= 1 and all(1 <= n <= 1024 for n in self.net_arch), "net_arch",
+                 list(self.net_arch), "one or more layer sizes in 1..1024")
+        _require(w, self.activation_fn in ACTIVATIONS, "activation_fn", self.activation_fn,
+                 f"allowed: {', '.join(ACTIVATIONS)}")
+
+    def to_sb3(self, algo: str) -> dict:
+        import torch.nn as nn
+
+        act = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}[self.activation_fn]
+        kwargs: dict[str, Any] = {"net_arch": list(self.net_arch), "activation_fn": act}
+        if self.log_std_init is not None:
+            kwargs["log_std_init"] = self.log_std_init
+        if self.ortho_init is not None:
+            if algo != "ppo":
+                raise ConfigError(f"policy_kwargs.ortho_init: only for ppo, not {algo}")
+            kwargs["ortho_init"] = self.ortho_init
+        return kwargs
+
+
+@dataclass(frozen=True)
+class PPOParams:
+    """stable_baselines3.PPO hyperparameters (same names and meaning)."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 1024  #: rollout length per env
+    batch_size: int = 256
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    target_kl: float | None = None
+
+    def __post_init__(self) -> None:
+        w = "hyperparams."
+        _require(w, 0 < self.learning_rate < 1, "learning_rate", self.learning_rate, "allowed 0 < lr < 1")
+        _require(w, self.n_steps >= 2, "n_steps", self.n_steps, "allowed >= 2")
+        _require(w, self.batch_size >= 1, "batch_size", self.batch_size, "allowed >= 1")
+        _require(w, self.n_epochs >= 1, "n_epochs", self.n_epochs, "allowed >= 1")
+        _require(w, 0 < self.gamma <= 1, "gamma", self.gamma, "allowed 0 < gamma <= 1")
+        _require(w, 0 <= self.gae_lambda <= 1, "gae_lambda", self.gae_lambda, "allowed 0..1")
+        _require(w, 0 < self.clip_range < 1, "clip_range", self.clip_range, "allowed 0 < clip_range < 1")
+        _require(w, self.ent_coef >= 0, "ent_coef", self.ent_coef, "allowed >= 0")
+        _require(w, self.vf_coef >= 0, "vf_coef", self.vf_coef, "allowed >= 0")
+        _require(w, self.max_grad_norm > 0, "max_grad_norm", self.max_grad_norm, "allowed > 0")
+
+    def to_sb3(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class SACParams:
+    """stable_baselines3.SAC hyperparameters (same names and meaning)."""
+
+    learning_rate: float = 3e-4
+    buffer_size: int = 200_000
+    learning_starts: int = 1000
+    batch_size: int = 256
+    tau: float = 0.005
+    gamma: float = 0.99
+    train_freq: int = 1  #: env steps (per env) between updates
+    gradient_steps: int = 1  #: gradient steps per update
+    ent_coef: str | float = "auto"  #: "auto", "auto_<init>" or a fixed number
+    target_entropy: str | float = "auto"
+    target_update_interval: int = 1
+
+    def __post_init__(self) -> None:
+        w = "hyperparams."
+        _require(w, 0 < self.learning_rate < 1, "learning_rate", self.learning_rate, "allowed 0 < lr < 1")
+        _require(w, self.buffer_size >= 1, "buffer_size", self.buffer_size, "allowed >= 1")
+        _require(w, self.learning_starts >= 0, "learning_starts", self.learning_starts, "allowed >= 0")
+        _require(w, self.batch_size >= 1, "batch_size", self.batch_size, "allowed >= 1")
+        _require(w, 0 < self.tau <= 1, "tau", self.tau, "allowed 0 < tau <= 1")
+        _require(w, 0 < self.gamma <= 1, "gamma", self.gamma, "allowed 0 < gamma <= 1")
+        _require(w, self.train_freq >= 1, "train_freq", self.train_freq, "allowed >= 1")
+        _require(w, self.gradient_steps >= 1, "gradient_steps", self.gradient_steps, "allowed >= 1")
+        _require(w, self.target_update_interval >= 1, "target_update_interval", self.target_update_interval,
+                 "allowed >= 1")
+        if isinstance(self.ent_coef, str):
+            ok = self.ent_coef == "auto" or (self.ent_coef.startswith("auto_") and _is_float(self.ent_coef[5:]))
+            _require(w, ok, "ent_coef", self.ent_coef, "allowed: 'auto', 'auto_<initial value>' or a number > 0")
+        else:
+            _require(w, self.ent_coef > 0, "ent_coef", self.ent_coef, "allowed > 0")
+        if isinstance(self.target_entropy, str):
+            _require(w, self.target_entropy == "auto", "target_entropy", self.target_entropy,
+                     "allowed: 'auto' or a number")
+
+    def to_sb3(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+HYPERPARAMS = {"ppo": PPOParams, "sac": SACParams}
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Everything that defines a training run (and, with the trained files, the deployed agent)."""
+
+    algo: str  #: "ppo" or "sac"
+    residual: str | None = None  #: base policy name for make_policy (residual RL); None = pure RL
+    beta: float = 0.05  #: residual scale: a = clip(a_base + beta a_rl); pure RL: a = clip(beta a_rl)
+    include_base_action: bool = True  #: residual only: append the base's action to the observation
+    observation: str = "full"  #: what the RL policy sees: "full" (14 values) or "errors" (e, e_dot)
+    scenario: str = "case1"  #: training scenario (name under configs/scenarios/ or a path)
+    train_horizon: float | None = None  #: [s] horizon override during training; None = the scenario's
+    action_repeat: int = 1  #: training only: the RL action is held this many control periods
+    n_timesteps: int = 100_000  #: env steps (control periods) of training, summed over envs
+    n_envs: int = 1
+    seed: int = 0
+    normalize: bool = True  #: VecNormalize on observations (stats saved as vecnormalize.pkl)
+    normalize_reward: bool = False  #: VecNormalize on rewards (training only)
+    clip_obs: float = 10.0  #: normalized observations are clipped to +-clip_obs
+    eval_freq: int = 10_000  #: env steps between tracking evaluations (plus one at the end)
+    eval_scenarios: tuple[str, ...] = ()  #: scenarios evaluated; the first picks the best model; () = (scenario,)
+    eval_horizon: float | None = None  #: [s] evaluation horizon; None = the scenario's full horizon
+    policy: str = "MlpPolicy"
+    policy_kwargs: PolicyKwargs = field(default_factory=PolicyKwargs)
+    hyperparams: PPOParams | SACParams | None = None  #: None = defaults of ``algo``
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        _require("", self.algo in ALGOS, "algo", self.algo, f"allowed: {', '.join(ALGOS)}")
+        if self.hyperparams is None:
+            object.__setattr__(self, "hyperparams", HYPERPARAMS[self.algo]())
+        elif not isinstance(self.hyperparams, HYPERPARAMS[self.algo]):
+            raise ConfigError(f"hyperparams: {type(self.hyperparams).__name__} given for algo={self.algo!r}")
+        from .residual import OBSERVATIONS
+
+        _require("", self.observation in OBSERVATIONS, "observation", self.observation,
+                 f"allowed: {', '.join(OBSERVATIONS)}")
+        _require("", 0 <= self.beta <= 1, "beta", self.beta, "allowed 0 <= beta <= 1")
+        _require("", self.train_horizon is None or self.train_horizon > 0, "train_horizon", self.train_horizon,
+                 "allowed > 0 s or null")
+        _require("", 1 <= self.action_repeat <= 1000, "action_repeat", self.action_repeat, "allowed 1..1000")
+        _require("", self.n_timesteps >= 1, "n_timesteps", self.n_timesteps, "allowed >= 1")
+        _require("", 1 <= self.n_envs <= 256, "n_envs", self.n_envs, "allowed 1..256")
+        _require("", 0 <= self.seed < 2**32, "seed", self.seed, "allowed 0 <= seed < 2**32")
+        _require("", self.clip_obs > 0, "clip_obs", self.clip_obs, "allowed > 0")
+        _require("", self.eval_freq >= 1, "eval_freq", self.eval_freq, "allowed >= 1")
+        _require("", self.eval_horizon is None or self.eval_horizon > 0, "eval_horizon", self.eval_horizon,
+                 "allowed > 0 s or null")
+        _require("", self.policy == "MlpPolicy", "policy", self.policy, "allowed: MlpPolicy")
+        if self.residual is not None:
+            _require("", bool(self.residual.strip()), "residual", self.residual, "a policy name or null")
+        self.policy_kwargs.to_sb3(self.algo)  # validates algo-specific keys
+        # scenarios must exist (and validate, with the training override)
+        from ..scenarios import load_scenario
+
+        load_scenario(self.scenario, **({"horizon": self.train_horizon} if self.train_horizon else {}))
+        for name in self.eval_scenarios:
+            load_scenario(name, **({"horizon": self.eval_horizon} if self.eval_horizon else {}))
+
+    @property
+    def name(self) -> str:
+        """Default agent name: ``ppo``, ``sac`` or ``residual-<algo>``."""
+        return f"residual-{self.algo}" if self.residual else self.algo
+
+    @property
+    def evaluation_scenarios(self) -> tuple[str, ...]:
+        return self.eval_scenarios or (self.scenario,)
+
+    def to_dict(self) -> dict:
+        return _plain(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "") -> "AgentConfig":
+        data = dict(data)
+        prefix = f"{where}: " if where else ""
+        algo = data.get("algo")
+        if algo not in ALGOS:
+            raise ConfigError(f"{prefix}algo={algo!r}: allowed: {', '.join(ALGOS)}")
+        hp = data.get("hyperparams")
+        if hp is not None:
+            if not isinstance(hp, Mapping):
+                raise ConfigError(f"{prefix}hyperparams: expected a mapping, got {hp!r}")
+            try:
+                data["hyperparams"] = from_mapping(HYPERPARAMS[algo], hp, "hyperparams")
+            except ConfigError as exc:
+                raise ConfigError(f"{prefix}{exc} (algo {algo})") from None
+        try:
+            return from_mapping(cls, data)
+        except ConfigError as exc:
+            raise ConfigError(f"{prefix}{exc}") from None
+
+    def replace(self, **changes: Any) -> "AgentConfig":
+        """A copy with top-level fields replaced (validated again); changing ``algo`` resets hyperparams."""
+        data = self.to_dict()
+        if "algo" in changes and changes["algo"] != self.algo:
+            data.pop("hyperparams")
+        data.update(changes)
+        return AgentConfig.from_dict(data)
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v
+
+
+def load_agent_config(name_or_path: str | os.PathLike) -> AgentConfig:
+    """An agent config by name (configs/agents/<name>.yaml) or path."""
+    path = resolve_config("agents", name_or_path)
+    return AgentConfig.from_dict(load_yaml(path), str(path.name))
+
+
+def agent_config_names() -> list[str]:
+    from ..config_io import config_names
+
+    return config_names("agents")
+
+
+__all__ = ["AgentConfig", "PPOParams", "SACParams", "PolicyKwargs", "load_agent_config", "agent_config_names",
+           "ALGOS"]

@@ -1,0 +1,190 @@
+r"""Residual RL: a fixed policy (any ``make_policy`` controller) as the base of a learned correction.
+
+The wrapped env takes the RL action a_rl in [-1, 1]^2 and applies
+
+    a = clip(a_base(obs) + beta * a_rl, -1, 1),   i.e.   tau = tau_base(obs) + beta * tau_max * a_rl
+
+(up to the torque limit), where a_base is the base policy's normalized action for the current
+observation. The base's own memory (for the SMCs, v_hat of the adaptive law Eq. (19)) is carried
+inside the wrapper, reset on ``reset()``, and advanced exactly once per control period, so with
+beta = 0 the wrapped env reproduces the base's torques bit for bit. With ``include_base_action`` the
+observation is the env's 14 values (or, with ``observation="errors"``, only e and e_dot) followed by
+a_base (2 values, normalized torque). With
+``base=None`` the base is zero and the wrapper only scales the RL action (a = clip(beta a_rl)): pure
+RL on a physically sensible torque range (tau_max is 1000 N m, the arm needs tens of N m).
+
+``action_repeat`` (training only) holds a_rl for that many control periods; the base still acts at
+every period. The reward of a wrapper step is then the mean of the periods' rewards. The deployed
+agent (:class:`smc_gym.rl.deploy.AgentPolicy`) acts at every period.
+
+| symbol  | meaning                                                   |
+|---------|-----------------------------------------------------------|
+| a_base  | base policy action, normalized torque, (2,) float32       |
+| a_rl    | RL action in [-1, 1]^2                                    |
+| beta    | residual scale (fraction of tau_max)                      |
+| v_hat   | base state (SMC adaptive estimates), (1, 3, 2)            |
+"""
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class PredictPolicy(Protocol):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True): ...
+
+
+#: Which env observation entries the RL policy sees (the base always gets the full observation):
+#: "full" = all 14; "errors" = e and e_dot only (indices 10-13), a pure feedback view that cannot
+#: memorize the time course of one training episode.
+OBSERVATIONS = {"full": slice(0, 14), "errors": slice(10, 14)}
+
+
+def rl_observation(obs: np.ndarray, a_base: np.ndarray | None, observation: str = "full") -> np.ndarray:
+    """The RL policy's input: obs[..., OBSERVATIONS[observation]] followed by a_base (if given).
+
+    Works on one observation (14,) or a batch (n, 14); used by the wrapper and the deployed agent alike."""
+    x = np.asarray(obs, np.float64)[..., OBSERVATIONS[observation]]
+    if a_base is None:
+        return x
+    return np.concatenate([x, np.asarray(a_base, np.float32).astype(np.float64)], axis=-1)
+
+
+def combine(a_base: np.ndarray, a_rl: np.ndarray, beta: float) -> np.ndarray:
+    """a = clip(a_base + beta * a_rl, -1, 1) as float32 (a_base exactly when beta = 0)."""
+    a_rl = np.clip(np.asarray(a_rl, np.float32), -1.0, 1.0)
+    if beta == 0.0:
+        return np.asarray(a_base, np.float32).copy()
+    return np.clip(np.asarray(a_base, np.float32) + np.float32(beta) * a_rl, -1.0, 1.0).astype(np.float32)
+
+
+class ResidualWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Residual-RL view of a TwoLinkTracking env: see the module docstring.
+
+    Args:
+        env: a single (non-vector) TwoLinkTracking env (or a wrapper of one).
+        base: the base policy (predict contract) or None for a zero base (pure RL, scaled action).
+        beta: residual scale in [0, 1].
+        include_base_action: append a_base to the observation (only with a base).
+        action_repeat: control periods per RL action (training aid; the base acts every period).
+        observation: which env observation entries the RL policy sees, a key of OBSERVATIONS.
+    """
+
+    def __init__(self, env: gym.Env, base: PredictPolicy | None = None, beta: float = 0.05,
+                 include_base_action: bool = True, action_repeat: int = 1, observation: str = "full"):
+        gym.utils.RecordConstructorArgs.__init__(self, base=base, beta=beta, include_base_action=include_base_action,
+                                                 action_repeat=action_repeat, observation=observation)
+        gym.Wrapper.__init__(self, env)
+        if not 0.0 <= beta <= 1.0:
+            raise ValueError(f"beta={beta}: allowed 0 <= beta <= 1")
+        if not (isinstance(action_repeat, (int, np.integer)) and action_repeat >= 1):
+            raise ValueError(f"action_repeat={action_repeat!r}: must be an integer >= 1")
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"observation={observation!r}: allowed: {', '.join(OBSERVATIONS)}")
+        self.observation = observation
+        self.base = base
+        self.beta = float(beta)
+        self.include_base_action = bool(include_base_action and base is not None)
+        self.action_repeat = int(action_repeat)
+        n = len(range(env.observation_space.shape[0])[OBSERVATIONS[observation]]) + (2 if self.include_base_action else 0)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (n,), np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._base_state: Any = None
+        self._a_base = np.zeros(2, np.float32)
+
+    # --- base ------------------------------------------------------------------------------------
+    def _advance_base(self, obs: np.ndarray) -> None:
+        """The base's action for ``obs`` (advances its state once, as running the base alone would)."""
+        if self.base is None:
+            return
+        a, self._base_state = self.base.predict(obs, self._base_state, None, True)
+        self._a_base = np.asarray(a, np.float32).reshape(2)
+
+    def _observation(self, obs: np.ndarray) -> np.ndarray:
+        return rl_observation(obs, self._a_base if self.include_base_action else None, self.observation)
+
+    @property
+    def base_action(self) -> np.ndarray:
+        """The base's action for the current observation (what the next step adds beta a_rl to)."""
+        return self._a_base.copy()
+
+    # --- Gymnasium API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._base_state = None
+        self._a_base = np.zeros(2, np.float32)
+        self._advance_base(obs)
+        return self._observation(obs), info
+
+    def step(self, action):
+        a_rl = np.asarray(action, np.float32)
+        if a_rl.shape != (2,):
+            raise ValueError(f"action shape {a_rl.shape}: expected (2,) in [-1, 1]")
+        total = 0.0
+        for i in range(self.action_repeat):
+            a = combine(self._a_base, a_rl, self.beta)
+            obs, reward, terminated, truncated, info = self.env.step(a)
+            total += reward
+            info = dict(info, base_action=self._a_base.copy(), residual_action=a_rl.copy())
+            self._advance_base(obs)
+            if terminated or truncated:
+                break
+        return self._observation(obs), float(total / (i + 1)), bool(terminated), bool(truncated), info
+
+
+class ResidualTrackingEnv(gym.Env):
+    """The residual task as an env of its own: ``TwoLinkTrackingEnv(scenario, **overrides)`` under a
+    :class:`ResidualWrapper` with ``make_policy(base, env)`` as the base.
+
+    Same spaces, reset, step and info as the wrapper; it is its own ``unwrapped`` (the plant env is
+    ``self.wrapper.env``), so Gymnasium's checker sees no wrapper. The plant's attributes (``arm``,
+    ``nominal_arm``, ``tau_max``, ``dt``, ``scenario``, ``max_steps``) are forwarded.
+
+    Args:
+        scenario: scenario name, path or Scenario; ``overrides`` replace its fields (``horizon=3.0``).
+        base: base policy name for make_policy, or None for pure RL (zero base).
+        beta, include_base_action, action_repeat, observation: as :class:`ResidualWrapper`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, scenario: Any = "case1", base: str | None = "proposed", beta: float = 0.05,
+                 include_base_action: bool = True, action_repeat: int = 1, observation: str = "full",
+                 render_mode: str | None = None, **overrides: Any):
+        from ..envs import TwoLinkTrackingEnv
+
+        plant = TwoLinkTrackingEnv(scenario, render_mode=render_mode, **overrides)
+        policy = None
+        if base is not None:
+            from ..policies import make_policy
+
+            policy = make_policy(base, plant)
+        self.wrapper = ResidualWrapper(plant, policy, beta=beta, include_base_action=include_base_action,
+                                       action_repeat=action_repeat, observation=observation)
+        self.observation_space = self.wrapper.observation_space
+        self.action_space = self.wrapper.action_space
+        self.render_mode = render_mode
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        return self.wrapper.reset(seed=seed, options=options)
+
+    def step(self, action):
+        return self.wrapper.step(action)
+
+    def render(self):
+        return self.wrapper.render()
+
+    def close(self):
+        self.wrapper.close()
+
+    def __getattr__(self, name: str):
+        if name in ("arm", "nominal_arm", "tau_max", "dt", "scenario", "max_steps"):
+            return getattr(self.wrapper.env, name)
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
+
+
+__all__ = ["ResidualWrapper", "ResidualTrackingEnv", "combine", "rl_observation", "OBSERVATIONS"]

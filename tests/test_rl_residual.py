@@ -1,0 +1,123 @@
+"""Residual wrapper: beta = 0 reproduces the base exactly, the env checkers pass, shapes and layout."""
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import smc_gym  # noqa: F401  (registers the env)
+from smc_gym.envs import OBS_DIM
+from smc_gym.policies import make_policy
+from smc_gym.rl.residual import ResidualTrackingEnv, ResidualWrapper, combine
+
+#: The only warnings allowed: the observation Box is unbounded on purpose (angles, rates, errors).
+INFINITE_BOUNDS = r".*Box observation space (minimum|maximum) value is (-)?infinity.*"
+#: Gymnasium notes for *every* wrapper that check_env should rather see env.unwrapped; allowed only where
+#: the object checked is the gym.Wrapper itself (ResidualTrackingEnv is checked without it).
+WRAPPER_NOTICE = r".*is different from the unwrapped version.*"
+
+
+def _rollout(env, policy_actions, n_steps, seed):
+    """Torques, observations and base actions of ``n_steps`` steps (reset on episode end)."""
+    obs, _ = env.reset(seed=seed)
+    torques, observations = [], []
+    for k in range(n_steps):
+        obs, _, term, trunc, info = env.step(policy_actions(obs, k))
+        torques.append(info["torque"])
+        observations.append(obs)
+        if term or trunc:
+            obs, _ = env.reset()
+    return np.array(torques), np.array(observations)
+
+
+@pytest.mark.parametrize("scenario,base", [("light-arm", "proposed"), ("case2", "controller3")])
+def test_beta_zero_reproduces_base_torques_exactly(scenario, base):
+    # horizon 0.1 s: 250 steps cover two resets, so the base state must be reset inside the wrapper
+    plain = gym.make("TwoLinkTracking-v0", scenario=scenario, horizon=0.1)
+    policy = make_policy(base, plain)
+    state = {"v": None}
+
+    def base_actions(obs, k):
+        a, state["v"] = policy.predict(obs, state["v"])
+        return a
+
+    # the reference run resets the SMC state at each episode start as the contract says
+    obs, _ = plain.reset(seed=3)
+    ref = []
+    for k in range(250):
+        a, state["v"] = policy.predict(obs, state["v"])
+        obs, _, term, trunc, info = plain.step(a)
+        ref.append(info["torque"])
+        if term or trunc:
+            obs, _ = plain.reset()
+            state["v"] = None
+    ref = np.array(ref)
+
+    env = gym.make("TwoLinkTracking-v0", scenario=scenario, horizon=0.1)
+    wrapped = ResidualWrapper(env, make_policy(base, env), beta=0.0)
+    rng = np.random.default_rng(0)
+    torques, obs = _rollout(wrapped, lambda o, k: rng.uniform(-1, 1, 2).astype(np.float32), 250, seed=3)
+    np.testing.assert_array_equal(torques, ref)
+    assert obs.shape == (250, OBS_DIM + 2)
+
+
+def test_residual_adds_beta_tau_max_a_rl():
+    env = gym.make("TwoLinkTracking-v0", scenario="light-arm", horizon=0.05)
+    wrapped = ResidualWrapper(env, make_policy("proposed", env), beta=0.01)
+    obs, _ = wrapped.reset(seed=0)
+    a_base = obs[OBS_DIM:].astype(np.float32)
+    np.testing.assert_array_equal(a_base, wrapped.base_action)
+    a_rl = np.array([0.5, -1.0], np.float32)
+    _, _, _, _, info = wrapped.step(a_rl)
+    tau_max = env.unwrapped.tau_max
+    np.testing.assert_allclose(info["torque"], (a_base + np.float32(0.01) * a_rl) * tau_max, rtol=1e-6)
+    np.testing.assert_array_equal(info["base_action"], a_base)
+
+
+def test_zero_base_scales_the_action_and_action_repeat_holds_it():
+    env = gym.make("TwoLinkTracking-v0", scenario="case1", horizon=0.05)
+    wrapped = ResidualWrapper(env, None, beta=0.02, action_repeat=5)
+    obs, _ = wrapped.reset(seed=0)
+    assert obs.shape == (OBS_DIM,)  # no base action without a base
+    _, r, _, _, info = wrapped.step(np.array([1.0, -0.5], np.float32))
+    np.testing.assert_allclose(info["torque"], np.array([0.02, -0.01]) * env.unwrapped.tau_max, rtol=1e-6)
+    assert info["t"] == pytest.approx(5e-3)
+    assert isinstance(r, float)
+    with pytest.raises(ValueError):
+        ResidualWrapper(env, None, beta=2.0)
+
+
+def test_combine_clips_and_is_exact_at_beta_zero():
+    a_base = np.array([0.999, -0.3], np.float32)
+    np.testing.assert_array_equal(combine(a_base, np.array([1.0, 1.0]), 0.0), a_base)
+    np.testing.assert_array_equal(combine(a_base, np.array([1.0, -1.0]), 0.5), np.array([1.0, -0.8], np.float32))
+
+
+def _check_both(env, allowed):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for pattern in allowed:
+            warnings.filterwarnings("ignore", message=pattern)
+        gym_check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=True)
+
+
+@pytest.mark.parametrize("base", ["proposed", None])
+def test_residual_env_passes_both_checkers(base):
+    _check_both(ResidualTrackingEnv("case2", base=base, horizon=0.05), [INFINITE_BOUNDS])
+
+
+def test_wrapper_itself_passes_both_checkers():
+    env = gym.make("TwoLinkTracking-v0", scenario="case2", horizon=0.05)
+    _check_both(ResidualWrapper(env, make_policy("proposed", env), beta=0.05), [INFINITE_BOUNDS, WRAPPER_NOTICE])
+
+
+def test_residual_env_forwards_plant_attributes():
+    env = ResidualTrackingEnv("light-arm", base="proposed", horizon=0.05)
+    assert env.unwrapped is env
+    np.testing.assert_array_equal(env.tau_max, [1000.0, 1000.0])
+    assert env.dt == 1e-3 and env.max_steps == 50
+    with pytest.raises(AttributeError):
+        env.no_such_attribute  # noqa: B018
