@@ -1,0 +1,300 @@
+"""The evaluator CLI end to end on short horizons: outputs, determinism, batching, bad input.
+
+Runs call ``smc_gym.evaluate.main(argv)`` in-process (fast, and lets tests inject failures); one
+subprocess test checks the real ``python -m smc_gym.evaluate`` exit status and stderr.
+"""
+import csv
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smc_gym import evaluate as ev
+from smc_gym.envs import OBS_E, OBS_EDOT
+
+H = "0.03"  # [s] horizon override: 30 steps
+BASE = ["--horizon", H, "--seeds", "1", "--quiet"]
+TEXT_OUTPUTS = ("results.csv", "leaderboard.md", "paper_check.md")
+
+
+class PDPolicy:
+    """A stand-in policy with the predict contract (tests only): PD on the measured error, and a
+    (n, 3, 2) state that integrates |e| so the state-recording path is exercised."""
+
+    def __init__(self, env, kp=400.0, kd=40.0):
+        self.tau_max = np.asarray(env.tau_max, dtype=np.float64)
+        self.kp, self.kd = kp, kd
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.atleast_2d(observation)
+        n = obs.shape[0]
+        state = np.zeros((n, 3, 2)) if state is None else np.where(np.asarray(episode_start)[:, None, None], 0.0, state)
+        tau = -(self.kp * obs[:, OBS_E] + self.kd * obs[:, OBS_EDOT])
+        new = state + np.abs(obs[:, OBS_E])[:, None, :]
+        return np.clip(tau / self.tau_max, -1, 1).astype(np.float32), new
+
+
+class NaNPolicy(PDPolicy):
+    """Returns a non-finite action: the env terminates at the first step."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        a, s = super().predict(observation, state, episode_start)
+        return np.full_like(a, np.nan), s
+
+
+@pytest.fixture
+def extra_policies(monkeypatch):
+    """Add 'pd' (stand-in), 'nan' (terminates) and 'ghost' (files missing) to the evaluator's registry."""
+    from smc_gym import policies
+
+    def names():
+        return sorted(policies.policy_names() + ["pd", "nan", "ghost"])
+
+    def make(name, env, **kw):
+        if name == "pd":
+            return PDPolicy(env)
+        if name == "nan":
+            return NaNPolicy(env)
+        if name == "ghost":
+            raise policies.PolicyUnavailable("agents/ghost/model.zip not found; train it first")
+        return policies.make_policy(name, env, **kw)
+
+    monkeypatch.setattr(ev, "_policy_api", lambda: (names, make, policies.PolicyUnavailable))
+
+
+def read_csv(path):
+    lines = [ln for ln in Path(path).read_text().splitlines() if not ln.startswith("#")]
+    return list(csv.DictReader(io.StringIO("\n".join(lines))))
+
+
+def snapshot(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()} \
+        | {str(p.relative_to(folder)) + "/": b"" for p in sorted(folder.rglob("*")) if p.is_dir()}
+
+
+# --- end to end -------------------------------------------------------------------------------------
+def test_end_to_end_all_outputs(tmp_path, capsys):
+    out = tmp_path / "lb"
+    scen = "case1,case2,initial-conditions"
+    assert ev.main(["--scenarios", scen, "--out", str(out), "--horizon", "0.05", "--seeds", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "case1: 1." in captured.out  # ranked summary
+    for name in (*TEXT_OUTPUTS, "settling_sweep.csv"):
+        assert (out / name).is_file(), name
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert figs == sorted(["fig1_tracking.png", "fig2_error.png", "fig3_torque.png", "fig4_v1.png", "fig5_v2.png",
+                           "fig6_v3.png", "fig7_initial_conditions.png", "fig8_noise_error.png",
+                           "fig9_noise_torque.png", "fig10_settling_vs_initial_error.png"])
+    assert not list(out.glob(".evaluate-tmp-*"))
+
+    rows = read_csv(out / "results.csv")
+    assert list(rows[0])[:6] == ["scenario", "controller", "seed", "joint", "rmse_deg", "aae_deg"]
+    for col in ("settling_time_s", "max_err_2nd_half_deg", "control_effort_N2m2s", "chattering_Nm", "saturation_frac"):
+        assert col in rows[0]
+    controllers = sorted({r["controller"] for r in rows})
+    assert controllers == ["controller2", "controller3", "controller4", "proposed"]
+    # one row per (scenario, controller, seed, joint); initial-conditions has 4 q0's x 1 seed
+    keys = [(r["scenario"], r["controller"], r["seed"], r["joint"]) for r in rows]
+    assert len(keys) == len(set(keys)) == 4 * 2 * (1 + 1 + 4)
+    assert keys == sorted(keys, key=lambda k: (k[0], k[1], int(k[2]), int(k[3])))
+    assert {r["seed"] for r in rows if r["scenario"] == "initial-conditions"} == {"0", "1", "2", "3"}
+
+    md = (out / "leaderboard.md").read_text()
+    for scn in scen.split(","):
+        assert f"## {scn}" in md
+    assert "config sha256:" in md and "versions:" in md and "seeds:" in md
+    pc = (out / "paper_check.md").read_text()
+    assert "0.2958/0.3214" in pc  # Table 1 quoted
+    assert pc.count("**holds**") + pc.count("**does not hold**") == 6
+
+
+def test_deterministic_bytes_and_independent_of_jobs(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    args = ["--scenarios", "case2,initial-conditions", "--controllers", "proposed,controller4", "--seeds", "2",
+            "--horizon", H, "--quiet", "--no-figures"]
+    assert ev.main([*args, "--out", str(a), "--jobs", "1"]) == 0
+    assert ev.main([*args, "--out", str(b), "--jobs", "2"]) == 0
+    for name in (*TEXT_OUTPUTS, "settling_sweep.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_one_batch_per_scenario_and_policy(tmp_path, monkeypatch):
+    """Every seed and initial condition of a scenario is a row of one native vector env batch."""
+    from smc_gym.envs import TwoLinkTrackingVectorEnv
+
+    seen = []
+    real = ev.run_batch
+
+    def spy(job, *a, **kw):
+        seen.append((job.scenario.name, job.controller, type(job.env), job.seeds.tolist(), job.q0.copy(), job.ic.tolist()))
+        return real(job, *a, **kw)
+
+    monkeypatch.setattr(ev, "run_batch", spy)
+    assert ev.main(["--scenarios", "case1,initial-conditions", "--controllers", "proposed", "--seeds", "3",
+                    "--seed", "10", "--horizon", H, "--quiet", "--no-figures", "--jobs", "1",
+                    "--out", str(tmp_path / "o")]) == 0
+    assert sorted(s[:2] for s in seen) == [("case1", "proposed"), ("initial-conditions", "proposed")]
+    by = {s[0]: s for s in seen}
+    assert by["case1"][2] is TwoLinkTrackingVectorEnv
+    assert by["case1"][3] == [10, 11, 12]  # row i gets seed base + i
+    n_ic, n_sweep = 4, len(ev.SWEEP_ERRORS)
+    assert len(by["initial-conditions"][3]) == 3 * n_ic + n_sweep
+    assert by["initial-conditions"][3] == list(range(10, 10 + 3 * n_ic + n_sweep))
+    assert by["initial-conditions"][5][: 3 * n_ic] == [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]
+    np.testing.assert_allclose(by["initial-conditions"][4][3], [0.5, 0.5])
+
+
+def test_policy_state_recorded_and_stand_in_runs(tmp_path, extra_policies):
+    sc = ev.load_scenario("case1", horizon=0.02)
+    env = ev._make_env(sc, 2)
+    seeds, ic, q0, dq0, sweep, trace = ev._rows(sc, ev._make_env(sc, 1), 2, 0)
+    job = ev.Job(sc, "pd", env, PDPolicy(env), seeds, ic, q0, dq0, sweep, trace)
+    res = ev.run_batch(job)
+    assert res.trace["v"].shape == (1, 20, 3, 2)
+    assert res.metrics["rmse_deg"].shape == (2, 2)
+    assert res.n_steps.tolist() == [20, 20]
+
+
+def test_unavailable_agent_skipped_and_terminating_policy_ranked_last(tmp_path, capsys, extra_policies):
+    out = tmp_path / "o"
+    assert ev.main(["--scenarios", "case1", "--controllers", "proposed,nan,ghost,pd", "--out", str(out),
+                    *BASE, "--no-figures"]) == 0
+    err = capsys.readouterr().err
+    notices = [ln for ln in err.splitlines() if "ghost" in ln]
+    assert len(notices) == 1 and notices[0].startswith("notice: skipping ghost")
+    md = (out / "leaderboard.md").read_text()
+    table = [ln for ln in md.splitlines() if ln.startswith("| ") and ln[2:3].isdigit()]
+    assert table[-1].startswith("| 3 | nan |") and "terminated early" in table[-1]
+    assert "skipped: ghost" in md
+    rows = read_csv(out / "results.csv")
+    nan_rows = [r for r in rows if r["controller"] == "nan"]
+    assert nan_rows and all(r["terminated"] == "1" and r["note"] == "non-finite action" for r in nan_rows)
+    assert {r["controller"] for r in rows} == {"proposed", "nan", "pd"}
+
+
+def test_tiny_scenario_file(tmp_path):
+    y = tmp_path / "tiny.yaml"
+    y.write_text("name: tiny\nhorizon: 0.02\n")
+    out = tmp_path / "o"
+    assert ev.main(["--scenarios", str(y), "--controllers", "proposed", "--seeds", "1", "--quiet",
+                    "--out", str(out)]) == 0
+    rows = read_csv(out / "results.csv")
+    assert {r["scenario"] for r in rows} == {"tiny"} and len(rows) == 2
+    assert (out / "figures" / "fig1_tracking.png").is_file()
+
+
+def test_help_and_real_exit_status(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "smc_gym.evaluate", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "--scenarios" in r.stdout and "--out" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "smc_gym.evaluate", "--scenarios", "nope", "--out", str(tmp_path / "x")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr and "unknown scenario 'nope'" in r.stderr
+    assert not (tmp_path / "x").exists()
+
+
+# --- bad input: exit 2, one line, DIR untouched ------------------------------------------------------
+@pytest.fixture
+def populated(tmp_path):
+    """DIR with the outputs of an earlier (stand-in) run."""
+    out = tmp_path / "lb"
+    (out / "figures").mkdir(parents=True)
+    for name in TEXT_OUTPUTS:
+        (out / name).write_text(f"old {name}\n")
+    (out / "figures" / "fig1_tracking.png").write_bytes(b"old png")
+    return out
+
+
+def _yaml(tmp_path, text, name="bad.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+BAD = {
+    "unknown scenario": (lambda t: ["--scenarios", "nope"], "unknown scenario 'nope'; known: case1, case2"),
+    "unknown controller": (lambda t: ["--controllers", "proposed,nope"],
+                           "unknown controller 'nope'; known: controller2, controller3, controller4, proposed"),
+    "malformed yaml": (lambda t: ["--scenarios", _yaml(t, "name: x\nhorizon: [1, 2\ndt: 0.001\n")], "line 3, column"),
+    "unknown key": (lambda t: ["--scenarios", _yaml(t, "name: x\nhorizonn: 1.0\n")], "horizonn: unknown key"),
+    "out of range in yaml": (lambda t: ["--scenarios", _yaml(t, "name: x\ndt: -0.001\n")], "dt=-0.001"),
+    "out of range seeds": (lambda t: ["--seeds", "0"], "--seeds=0: allowed 1..1000"),
+    "out of range horizon": (lambda t: ["--horizon", "-1"], "horizon=-1.0"),
+    "out of range threshold": (lambda t: ["--settle-threshold", "0"], "--settle-threshold=0.0"),
+    "not a number": (lambda t: ["--seeds", "many"], "invalid int value: 'many'"),
+    "unknown option": (lambda t: ["--bogus"], "unrecognized arguments: --bogus"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input(case, tmp_path, populated, capsys):
+    make_args, message = BAD[case]
+    before = snapshot(populated)
+    argv = ["--scenarios", "case1", "--controllers", "proposed", "--seeds", "1", "--horizon", H, "--quiet",
+            "--out", str(populated)]
+    argv += make_args(tmp_path)
+    assert ev.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: "), err
+    assert message in err and "Traceback" not in err
+    assert snapshot(populated) == before
+
+
+def test_unwritable_out(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    for out, message in ((f, "exists and is not a directory"), (f / "sub", "cannot create the folder")):
+        assert ev.main(["--scenarios", "case1", "--controllers", "proposed", *BASE, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert f.read_text() == "x"
+
+
+def test_figures_path_blocked(tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "figures").write_text("not a folder")
+    before = snapshot(out)
+    assert ev.main(["--scenarios", "case1", "--controllers", "proposed", *BASE, "--out", str(out)]) == 2
+    assert "figures exists and is not a directory" in capsys.readouterr().err
+    assert snapshot(out) == before
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_injected_midway_failure_leaves_dir_untouched(jobs, populated, capsys, monkeypatch):
+    real = ev.run_batch
+
+    def flaky(job, *a, **kw):
+        if job.controller == "controller3":
+            raise RuntimeError("injected failure")
+        return real(job, *a, **kw)
+
+    monkeypatch.setattr(ev, "run_batch", flaky)
+    before = snapshot(populated)
+    assert ev.main(["--scenarios", "case1,case2", "--out", str(populated), *BASE, "--jobs", jobs]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "a run failed: RuntimeError: injected failure" in err, err
+    assert snapshot(populated) == before
+
+
+def test_failure_while_writing_leaves_dir_untouched(populated, capsys, monkeypatch):
+    from smc_gym import plots
+
+    def broken(*a, **kw):
+        raise OSError("disk full (injected)")
+
+    monkeypatch.setattr(plots, "make_figures", broken)
+    before = snapshot(populated)
+    assert ev.main(["--scenarios", "case1", "--controllers", "proposed", "--out", str(populated), *BASE]) == 2
+    assert "disk full (injected)" in capsys.readouterr().err
+    assert snapshot(populated) == before
+
+
+def test_failed_run_does_not_create_out(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(ev, "run_batch", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("boom")))
+    out = tmp_path / "new" / "lb"
+    assert ev.main(["--scenarios", "case1", "--controllers", "proposed", *BASE, "--jobs", "1", "--out", str(out)]) == 2
+    assert not (tmp_path / "new").exists()
