@@ -52,7 +52,10 @@ def set_arrays(obj, where: str, names: tuple[str, ...]) -> dict[str, np.ndarray]
     """Attach ``obj._<name>`` = gain_array(obj.<name>) for each name (frozen dataclasses) and return them."""
     out = {}
     for name in names:
-        arr = gain_array(getattr(obj, name), name, where)
+        value = getattr(obj, name)
+        arr = gain_array(value, name, where)
+        # normalise the field itself: a Python float, or a tuple of floats (hashable, YAML-able)
+        object.__setattr__(obj, name, float(arr[0]) if np.ndim(value) == 0 else tuple(map(float, arr)))
         object.__setattr__(obj, "_" + name, arr)
         out[name] = arr
     return out
