@@ -50,6 +50,7 @@ SB3's ``evaluate_policy`` and VecEnvs pass ``episode_start`` themselves.
 """
 from __future__ import annotations
 
+import importlib
 import os
 from pathlib import Path
 from typing import Any, Callable, Protocol
@@ -75,6 +76,24 @@ class Policy(Protocol):
 #: name -> factory(env, **overrides) -> policy
 _REGISTRY: dict[str, Callable[..., Policy]] = {}
 
+#: modules imported on the first registry lookup so that their policies are known without an explicit
+#: import (each registers itself with :func:`register_policy`); a missing module is skipped.
+PLUGIN_MODULES = ("smc_gym.rl.agents",)
+_plugins_loaded = False
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for module in PLUGIN_MODULES:
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:  # the plugin is not installed: its policies are simply absent
+            if exc.name is None or not module.startswith(exc.name):
+                raise
+
 
 def register_policy(name: str, factory: Callable[..., Policy], *, overwrite: bool = False) -> None:
     """Register ``factory(env, **overrides) -> policy`` under ``name``. A name already registered, or the
@@ -91,6 +110,7 @@ def register_policy(name: str, factory: Callable[..., Policy], *, overwrite: boo
 
 def policy_names() -> list[str]:
     """All known policy names: the controller configs and the registered policies, sorted."""
+    _load_plugins()
     return sorted(set(controller_names()) | set(_REGISTRY))
 
 
@@ -101,6 +121,7 @@ def make_policy(name: str | os.PathLike, env, **overrides: Any) -> Policy:
     a registered agent whose files are missing raises :class:`PolicyUnavailable`.
     """
     key = os.fspath(name)
+    _load_plugins()
     if key in _REGISTRY:
         return _REGISTRY[key](env, **overrides)
     if key in controller_names() or (Path(key).suffix in (".yaml", ".yml")):
