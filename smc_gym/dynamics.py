@@ -24,12 +24,14 @@ g          gravitational acceleration [m/s^2]
 With the potential energy V = g (p4 sin q1 + p5 sin(q1 + q2)), G = dV/dq, and this C makes dM/dt - 2C
 skew-symmetric. Every function here is batched over leading axes (numpy broadcasting) and float64.
 
-The single env's hot loop uses :func:`rk4_step_scalar`, the same equations on Python floats (numpy's
-per-call overhead would dominate a 2x2 problem); the two are tested to agree to rounding.
+The single env's hot loop calls the integrators on Python floats (:func:`step_scalar`; numpy's per-call
+overhead would dominate a 2x2 problem); the vector env runs the same functions compiled by numba over
+its rows (:func:`step_rows`). The two are tested to agree to rounding.
 """
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import astuple, dataclass, fields
 
 import numba
@@ -53,8 +55,9 @@ class ArmParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            if not isinstance(v, numbers.Real) or isinstance(v, (bool, np.bool_)) or not math.isfinite(v):
                 raise ValueError(f"arm parameter {f.name}={v!r}: must be a finite number")
+            object.__setattr__(self, f.name, float(v))  # numpy scalars become plain floats
         if self.p1 <= 0 or self.p2 <= 0:
             raise ValueError(f"arm parameters p1={self.p1}, p2={self.p2}: must be > 0")
         # M(q) is positive definite for every q2 iff det = p1 p2 - p3^2 cos^2 q2 > 0 for all q2.
