@@ -191,6 +191,10 @@ def _policy_api():
     """(policy_names, make_policy, PolicyUnavailable) from smc_gym.policies (tests may substitute)."""
     from . import policies
 
+    try:  # the RL agents register themselves with make_policy on import (cheap: no torch until built)
+        from .rl import agents as _agents  # noqa: F401
+    except ImportError:
+        pass
     return policies.policy_names, policies.make_policy, policies.PolicyUnavailable
 
 
@@ -532,7 +536,7 @@ def _provenance(plan: Plan, comment: str = "") -> list[str]:
         f"versions: {_versions()}",
     ]
     if plan.skipped:
-        lines.append("skipped: " + "; ".join(f"{n} ({r})" for n, r in plan.skipped))
+        lines.append("skipped (files missing, see the notice on stderr): " + ", ".join(n for n, _ in plan.skipped))
     return [comment + x for x in lines]
 
 

@@ -232,16 +232,17 @@ def _sweep(results, colors, bounds, scenario, folder, threshold_deg, written):
             st = res.metrics["settling_time_s"][order, j]
             fin = np.isfinite(st)
             c = colors[res.controller]
-            ax.plot(e0[fin], st[fin], marker=_MARK[res.controller], ls=_STYLE[res.controller], color=c, ms=5,
+            ax.plot(e0[fin], st[fin], marker=_MARK[res.controller], ls="-", color=c, ms=5,
                     lw=1.2, mfc="none", label=res.controller)
             if (~fin).any():
                 ax.plot(e0[~fin], np.full((~fin).sum(), horizon), "^", color=c, ms=7 + 2 * sorted(colors).index(res.controller),
                         mfc="none")
             if res.controller in bounds:
                 t1, t2 = bounds[res.controller]
-                ax.axhline(t1[j] + t2[j], color=c, ls="--", lw=1.2,
-                           label=f"{res.controller}: T1 + T2 = {t1[j]:.2f} + {t2[j]:.2f} s")
-                ax.axhline(t1[j], color=c, ls=":", lw=1.0, label=f"{res.controller}: T1 (Eq. 14) = {t1[j]:.2f} s")
+                ax.axhline(t1[j] + t2[j], color=c, ls="--", lw=1.6,
+                           label=f"{res.controller}: bound T1 + T2 (Eq. 14 + 41) = {t1[j]:.2f} + {t2[j]:.2f} s")
+                ax.axhline(t1[j], color=c, ls=":", lw=1.2,
+                           label=f"{res.controller}: sliding-phase bound T1 (Eq. 14) = {t1[j]:.2f} s")
         ax.axvline(np.radians(threshold_deg), color="0.5", lw=0.8)
         ax.text(np.radians(threshold_deg), 0.02, " settling band", transform=ax.get_xaxis_transform(),
                 fontsize=7, color="0.4")

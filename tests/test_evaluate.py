@@ -79,7 +79,8 @@ def snapshot(folder: Path) -> dict:
 def test_end_to_end_all_outputs(tmp_path, capsys):
     out = tmp_path / "lb"
     scen = "case1,case2,initial-conditions"
-    assert ev.main(["--scenarios", scen, "--out", str(out), "--horizon", "0.05", "--seeds", "1"]) == 0
+    assert ev.main(["--scenarios", scen, "--controllers", "controller2,controller3,controller4,proposed", "--out", str(out),
+                    "--horizon", "0.05", "--seeds", "1"]) == 0
     captured = capsys.readouterr()
     assert "case1: 1." in captured.out  # ranked summary
     for name in (*TEXT_OUTPUTS, "settling_sweep.csv"):
@@ -168,7 +169,7 @@ def test_unavailable_agent_skipped_and_terminating_policy_ranked_last(tmp_path, 
     md = (out / "leaderboard.md").read_text()
     table = [ln for ln in md.splitlines() if ln.startswith("| ") and ln[2:3].isdigit()]
     assert table[-1].startswith("| 3 | nan |") and "terminated early" in table[-1]
-    assert "skipped: ghost" in md
+    assert "skipped (files missing, see the notice on stderr): ghost" in md
     rows = read_csv(out / "results.csv")
     nan_rows = [r for r in rows if r["controller"] == "nan"]
     assert nan_rows and all(r["terminated"] == "1" and r["note"] == "non-finite action" for r in nan_rows)
@@ -216,11 +217,14 @@ def _yaml(tmp_path, text, name="bad.yaml"):
 
 BAD = {
     "unknown scenario": (lambda t: ["--scenarios", "nope"], "unknown scenario 'nope'; known: case1, case2"),
-    "unknown controller": (lambda t: ["--controllers", "proposed,nope"],
-                           "unknown controller 'nope'; known: controller2, controller3, controller4, proposed"),
+    "unknown controller": (lambda t: ["--controllers", "proposed,nope"], "unknown controller 'nope'; known: controller2, "),
     "malformed yaml": (lambda t: ["--scenarios", _yaml(t, "name: x\nhorizon: [1, 2\ndt: 0.001\n")], "line 3, column"),
     "unknown key": (lambda t: ["--scenarios", _yaml(t, "name: x\nhorizonn: 1.0\n")], "horizonn: unknown key"),
     "out of range in yaml": (lambda t: ["--scenarios", _yaml(t, "name: x\ndt: -0.001\n")], "dt=-0.001"),
+    "malformed controller yaml": (lambda t: ["--controllers", _yaml(t, "name: c\nsurface: {kind: linear\n", "c.yaml")],
+                                  "malformed YAML"),
+    "out of range controller gain": (lambda t: ["--controllers", _yaml(t, "name: c\nsurface: {kind: linear, c1: -1.0}\n",
+                                                                       "c.yaml")], "c1"),
     "out of range seeds": (lambda t: ["--seeds", "0"], "--seeds=0: allowed 1..1000"),
     "out of range horizon": (lambda t: ["--horizon", "-1"], "horizon=-1.0"),
     "out of range threshold": (lambda t: ["--settle-threshold", "0"], "--settle-threshold=0.0"),
@@ -240,6 +244,8 @@ def test_bad_input(case, tmp_path, populated, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: "), err
     assert message in err and "Traceback" not in err
+    if case == "unknown controller":
+        assert all(n in err for n in ("controller3", "controller4", "proposed"))
     assert snapshot(populated) == before
 
 
@@ -274,7 +280,8 @@ def test_injected_midway_failure_leaves_dir_untouched(jobs, populated, capsys, m
 
     monkeypatch.setattr(ev, "run_batch", flaky)
     before = snapshot(populated)
-    assert ev.main(["--scenarios", "case1,case2", "--out", str(populated), *BASE, "--jobs", jobs]) == 2
+    assert ev.main(["--scenarios", "case1,case2", "--controllers", "proposed,controller3,controller4",
+                    "--out", str(populated), *BASE, "--jobs", jobs]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "a run failed: RuntimeError: injected failure" in err, err
     assert snapshot(populated) == before
