@@ -193,7 +193,7 @@ def _policy_api():
 
     try:  # the RL agents register themselves with make_policy on import (cheap: no torch until built)
         from .rl import agents as _agents  # noqa: F401
-    except ImportError:
+    except Exception:  # a broken plugin must not stop the SMCs; make_policy reports it per name
         pass
     return policies.policy_names, policies.make_policy, policies.PolicyUnavailable
 

@@ -77,7 +77,7 @@ def _torque(res, row: int = 0):
     return tr["t"][:n] - res.dt, tr["tau"][row, :n]  # tau_k is held over [k dt, (k + 1) dt)
 
 
-def _inset(ax, xlim, ylim, bounds=(0.52, 0.55, 0.44, 0.38)):
+def _inset(ax, xlim, ylim, bounds=(0.42, 0.56, 0.56, 0.41)):
     axins = ax.inset_axes(list(bounds))
     axins.set_xlim(*xlim)
     axins.set_ylim(*ylim)
@@ -101,7 +101,7 @@ def _ylim_window(curves, t_lo, t_hi, pad=0.15):
 
 def _per_joint_figure(results, colors, title, ylabel, get, inset=None, reference=None):
     """Two stacked panels (joints); ``get(res) -> (t, y (T, 2))``; ``inset(joint, curves) -> (xlim, ylim)``."""
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
     for j, ax in enumerate(axes):
         curves = []
         if reference is not None:
@@ -110,10 +110,13 @@ def _per_joint_figure(results, colors, title, ylabel, get, inset=None, reference
         for res in results:
             t, y = get(res)
             curves.append((t, y[:, j]))
-            ax.plot(t, y[:, j], color=colors[res.controller], ls=_STYLE[res.controller], lw=1.1, label=res.controller)
+            ax.plot(t, y[:, j], color=colors[res.controller], ls=_STYLE[res.controller], lw=1.5 if _STYLE[res.controller] == ":" else 1.1,
+                    label=res.controller)
         ax.set_ylabel(f"joint {j + 1}: {ylabel}")
         ax.grid(alpha=0.3)
         if inset is not None:
+            lo, hi = ax.get_ylim()
+            ax.set_ylim(lo, hi + 0.9 * (hi - lo))  # free the upper part of the panel for the inset
             xlim, ylim = inset(j, curves)
             axins = _inset(ax, xlim, ylim)
             if reference is not None:
@@ -122,7 +125,7 @@ def _per_joint_figure(results, colors, title, ylabel, get, inset=None, reference
             for res, (t, y) in zip(results, curves):
                 m = (t >= xlim[0] - 1e-9) & (t <= xlim[1] + 1e-9)
                 axins.plot(t[m], y[m], color=colors[res.controller], ls=_STYLE[res.controller], lw=1.0)
-    axes[0].legend(loc="upper left", fontsize=8, ncol=3)
+    axes[0].legend(loc="upper left", fontsize=8, ncol=2 if inset is not None else 3)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title)
     return fig
