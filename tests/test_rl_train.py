@@ -24,7 +24,8 @@ TINY = {
             "hyperparams": {"learning_starts": 50, "batch_size": 16, "buffer_size": 500}},
     "residual-sac": {"algo": "sac", "residual": "proposed", "beta": 0.05, "scenario": "light-arm",
                      "train_horizon": 0.1, "n_timesteps": 200, "eval_freq": 100, "eval_horizon": 0.03,
-                     "eval_scenarios": ["light-arm", "case1"], "action_repeat": 2,
+                     "eval_scenarios": ["light-arm", "case1"], "action_repeat": 2, "best_by": "mean_relative",
+                     "observation": "errors", "include_base_action": True, "reward_clip": 100.0,
                      "policy_kwargs": {"net_arch": [8, 8], "activation_fn": "relu"},
                      "hyperparams": {"learning_starts": 20, "batch_size": 16, "buffer_size": 500}},
 }
@@ -130,7 +131,9 @@ def test_save_load_round_trip_predicts_the_same(trained, tmp_path):
     np.testing.assert_allclose(a1, a2, atol=1e-6)
     np.testing.assert_array_equal(s1, s2)
     # the fast path equals SB3's own predict on the normalized observation
-    x = before.normalizer(np.concatenate([obs, before.base.predict(obs)[0].astype(np.float64)], axis=1))
+    from smc_gym.rl.residual import rl_observation
+
+    x = before.normalizer(rl_observation(obs, before.base.predict(obs)[0], cfg.observation))
     a_sb3, _ = model.predict(x, deterministic=True)
     np.testing.assert_allclose(after.predict(obs)[0], np.clip(before.base.predict(obs)[0] + 0.05 * a_sb3, -1, 1),
                                atol=1e-6)
@@ -186,6 +189,9 @@ def test_malformed_config_exits_2(tmp_path, capsys):
     ({"algo": "sac", "hyperparams": {"gamma": "high"}}, "hyperparams.gamma"),
     ({"algo": "ppo"}, "is for algo 'ppo'"),
     ({"algo": "sac", "scenario": "no-such-scenario"}, "no-such-scenario"),
+    ({"algo": "sac", "best_by": "mean_relative"}, "needs a residual base"),
+    ({"algo": "sac", "observation": "pixels"}, "observation='pixels'"),
+    ({"algo": "sac", "reward_clip": -1.0}, "reward_clip"),
 ])
 def test_invalid_config_exits_2(tmp_path, capsys, data, match):
     cfg = _write(tmp_path / "bad.yaml", data)

@@ -1,18 +1,20 @@
 # Pure PPO on case1 (no base policy). Shipped as agents/ppo/.
 #   python -m smc_gym.train --algo ppo
-description: "PPO from scratch on case1; a = clip(beta a_rl): torques up to beta * tau_max = 100 N m"
+description: "PPO from scratch on case1; a = clip(beta a_rl): torques up to beta * tau_max = 200 N m"
 algo: ppo
 residual: null
-beta: 0.1                   # pure RL: a = clip(beta a_rl), torque range +-100 N m (tau_max is 1000 N m)
+beta: 0.2                   # pure RL: a = clip(beta a_rl), +-200 N m (tau_max is 1000 N m; case1 needs up to 166 N m)
+observation: full           # the feedforward needs q_d, dq_d, ddq_d
 scenario: case1
 train_horizon: 3.0          # [s] training episodes of 3,000 steps (evaluation: the full 10 s scenario)
-action_repeat: 1
-n_timesteps: 400000
+action_repeat: 10           # training only: the action is held 10 control periods (10 ms); deployed: every 1 ms
+n_timesteps: 2000000        # control periods (200,000 PPO decisions over 8 envs)
 n_envs: 8
 seed: 0
 normalize: true
 normalize_reward: true      # PPO's value targets on a unit scale (training only)
-eval_freq: 50000
+reward_clip: 100.0          # training only: the env's failure reward (up to -6e5 in one step) clipped to -100
+eval_freq: 100000
 eval_scenarios: [case1]
 eval_horizon: null
 policy: MlpPolicy
@@ -22,11 +24,11 @@ policy_kwargs:
   log_std_init: -1.0
 hyperparams:
   learning_rate: 3.0e-4
-  n_steps: 1000
-  batch_size: 500
+  n_steps: 256              # decisions per env per rollout (2,048 per update)
+  batch_size: 256
   n_epochs: 10
-  gamma: 0.99
-  gae_lambda: 0.95
+  gamma: 0.95               # per 10 ms decision: a horizon of about 0.2 s
+  gae_lambda: 0.9
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5

@@ -1,17 +1,19 @@
 # Pure SAC on case1 (no base policy). Shipped as agents/sac/.
 #   python -m smc_gym.train --algo sac
-description: "SAC from scratch on case1; a = clip(beta a_rl): torques up to beta * tau_max = 100 N m"
+description: "SAC from scratch on case1; a = clip(beta a_rl): torques up to beta * tau_max = 200 N m"
 algo: sac
 residual: null
-beta: 0.1                   # pure RL: a = clip(beta a_rl), torque range +-100 N m (tau_max is 1000 N m)
+beta: 0.2                   # pure RL: a = clip(beta a_rl), +-200 N m (tau_max is 1000 N m; case1 needs up to 166 N m)
+observation: full           # the feedforward needs q_d, dq_d, ddq_d
 scenario: case1
 train_horizon: 3.0          # [s] training episodes of 3,000 steps (evaluation: the full 10 s scenario)
-action_repeat: 1
-n_timesteps: 100000
+action_repeat: 10           # training only: the action is held 10 control periods (10 ms); deployed: every 1 ms
+n_timesteps: 300000
 n_envs: 1
 seed: 0
 normalize: true
 normalize_reward: false
+reward_clip: 100.0          # training only: the env's failure reward (up to -6e5 in one step) clipped to -100
 eval_freq: 10000
 eval_scenarios: [case1]
 eval_horizon: null
@@ -25,7 +27,7 @@ hyperparams:
   learning_starts: 1000
   batch_size: 256
   tau: 0.005
-  gamma: 0.99
+  gamma: 0.95  # per 10 ms decision: a horizon of about 0.2 s
   train_freq: 1
   gradient_steps: 1
   ent_coef: auto_0.01

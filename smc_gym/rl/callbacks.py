@@ -4,8 +4,13 @@ The evaluation runs the *deployed* agent (:class:`~smc_gym.rl.deploy.AgentPolicy
 network, a frozen copy of the normalization statistics and, for residual agents, a fresh base policy)
 for one deterministic episode of each evaluation scenario on the standard env, acting at every control
 period, and scores it like the evaluator: RMSE and AAE in degrees over info["tracking_error"] of every
-step (Eq. 58-59). The first scenario's mean RMSE over both joints picks the best model, which is saved
-(model.zip and vecnormalize.pkl) as soon as it is found.
+step (Eq. 58-59). The score that picks the best model (saved, model.zip and vecnormalize.pkl, as soon
+as it is found) is ``config.best_by``:
+
+- ``first``: the first evaluation scenario's mean RMSE over both joints [deg];
+- ``mean_relative`` (residual agents): the mean over the evaluation scenarios of
+  RMSE(agent) / RMSE(base alone), so that a model better on the training scenario but worse elsewhere
+  (e.g. light-arm vs case1) does not win.
 """
 from __future__ import annotations
 
@@ -110,6 +115,11 @@ class TrackingEvalCallback(BaseCallback):
         self.rows: list[dict[str, Any]] = []
         self.best: float = math.inf
         self.best_step: int | None = None
+        #: the base policy alone on each evaluation scenario (residual agents), for best_by="mean_relative"
+        self.base_eval: dict[str, dict[str, float]] = {}
+        if config.residual:
+            for name, env in self.envs.items():
+                self.base_eval[name] = run_episode(make_base(env), env, config.seed)
         self.t0 = time.perf_counter()
         self.eval_seconds = 0.0
 
@@ -149,7 +159,11 @@ class TrackingEvalCallback(BaseCallback):
                 row[f"{name}/{key}"] = m[key]
             parts.append(f"{name} RMSE [{m['rmse_q1']:.4g}, {m['rmse_q2']:.4g}] deg"
                          + (" FAILED" if m["failed"] else ""))
-        score = row[f"{self.scenarios[0]}/rmse_mean"]
+        if self.config.best_by == "mean_relative" and self.base_eval:
+            score = float(np.mean([row[f"{n}/rmse_mean"] / self.base_eval[n]["rmse_mean"] for n in self.scenarios]))
+        else:
+            score = row[f"{self.scenarios[0]}/rmse_mean"]
+        row["score"] = score
         improved = score < self.best or self.best_step is None
         row["best"] = bool(improved)
         if improved:
@@ -160,7 +174,9 @@ class TrackingEvalCallback(BaseCallback):
         self.model.policy.set_training_mode(was_training)
         self.rows.append(row)
         self.eval_seconds += time.perf_counter() - t
-        self.log(f"eval @ {self.steps} steps: " + "; ".join(parts) + (" (best)" if improved else ""))
+        self.log(f"eval @ {self.steps} steps: " + "; ".join(parts) + f"; score {score:.4g}; "
+                 f"train return {row['train_episode_return']:.4g}"
+                 + (" (best)" if improved else ""))
         return row
 
 

@@ -158,10 +158,13 @@ class AgentConfig:
     seed: int = 0
     normalize: bool = True  #: VecNormalize on observations (stats saved as vecnormalize.pkl)
     normalize_reward: bool = False  #: VecNormalize on rewards (training only)
+    reward_clip: float | None = None  #: training only: rewards below -reward_clip are clipped (the env's
+    #: failure reward, up to about -6e5 in one step, would wreck a critic); None = no clipping
     clip_obs: float = 10.0  #: normalized observations are clipped to +-clip_obs
     eval_freq: int = 10_000  #: env steps between tracking evaluations (plus one at the end)
     eval_scenarios: tuple[str, ...] = ()  #: scenarios evaluated; the first picks the best model; () = (scenario,)
     eval_horizon: float | None = None  #: [s] evaluation horizon; None = the scenario's full horizon
+    best_by: str = "first"  #: best-model score: "first" (first eval scenario's mean RMSE) or "mean_relative"
     policy: str = "MlpPolicy"
     policy_kwargs: PolicyKwargs = field(default_factory=PolicyKwargs)
     hyperparams: PPOParams | SACParams | None = None  #: None = defaults of ``algo``
@@ -177,6 +180,8 @@ class AgentConfig:
 
         _require("", self.observation in OBSERVATIONS, "observation", self.observation,
                  f"allowed: {', '.join(OBSERVATIONS)}")
+        _require("", self.reward_clip is None or self.reward_clip > 0, "reward_clip", self.reward_clip,
+                 "allowed > 0 or null")
         _require("", 0 <= self.beta <= 1, "beta", self.beta, "allowed 0 <= beta <= 1")
         _require("", self.train_horizon is None or self.train_horizon > 0, "train_horizon", self.train_horizon,
                  "allowed > 0 s or null")
@@ -188,6 +193,10 @@ class AgentConfig:
         _require("", self.eval_freq >= 1, "eval_freq", self.eval_freq, "allowed >= 1")
         _require("", self.eval_horizon is None or self.eval_horizon > 0, "eval_horizon", self.eval_horizon,
                  "allowed > 0 s or null")
+        _require("", self.best_by in ("first", "mean_relative"), "best_by", self.best_by,
+                 "allowed: first, mean_relative")
+        _require("", self.best_by == "first" or self.residual is not None, "best_by", self.best_by,
+                 "mean_relative needs a residual base (it divides by the base's RMSE)")
         _require("", self.policy == "MlpPolicy", "policy", self.policy, "allowed: MlpPolicy")
         if self.residual is not None:
             _require("", bool(self.residual.strip()), "residual", self.residual, "a policy name or null")

@@ -11,8 +11,8 @@ hyperparameters; the flags override its algo-independent fields. The run reads t
 1. config -> :class:`~smc_gym.rl.config.AgentConfig` (bad input: exit 2, one line on stderr, nothing written);
 2. seeds and deterministic torch (1 thread);
 3. training envs: n_envs x (TwoLinkTracking-v0 on the scenario with the training horizon -> Monitor ->
-   :class:`~smc_gym.rl.residual.ResidualWrapper` with the base or a zero base), an SB3 DummyVecEnv,
-   VecNormalize on observations;
+   :class:`~smc_gym.rl.residual.ResidualWrapper` with the base or a zero base [-> ClipReward]), an SB3
+   DummyVecEnv, VecNormalize on observations;
 4. SB3 PPO/SAC learns with a progress bar and the tracking evaluation (RMSE/AAE on the full
    scenarios, deployed agent), which saves the best model as it goes; TensorBoard when installed;
 5. the output folder, built in a temporary sibling folder and moved into place with os.replace:
@@ -121,9 +121,12 @@ def make_train_env(cfg: AgentConfig, seed: int, monitor_dir: str | None = None):
     overrides = {"horizon": cfg.train_horizon} if cfg.train_horizon else {}
 
     def wrap(env: gym.Env) -> gym.Env:
-        return ResidualWrapper(env, base=make_base(cfg, env), beta=cfg.beta,
-                               include_base_action=cfg.include_base_action, action_repeat=cfg.action_repeat,
-                               observation=cfg.observation)
+        env = ResidualWrapper(env, base=make_base(cfg, env), beta=cfg.beta,
+                              include_base_action=cfg.include_base_action, action_repeat=cfg.action_repeat,
+                              observation=cfg.observation)
+        if cfg.reward_clip is not None:
+            env = gym.wrappers.ClipReward(env, min_reward=-cfg.reward_clip)
+        return env
 
     venv = make_vec_env(ENV_ID, n_envs=cfg.n_envs, seed=seed, env_kwargs={"scenario": cfg.scenario, **overrides},
                         wrapper_class=wrap, vec_env_cls=DummyVecEnv, monitor_dir=monitor_dir)
@@ -200,7 +203,10 @@ def train(cfg: AgentConfig, workdir: Path, progress: bool = True) -> dict[str, A
         "n_timesteps": total, "control_periods_trained": int(model.num_timesteps * cfg.action_repeat),
         "seed": cfg.seed, "wall_time_s": round(wall, 1), "eval_time_s": round(evaluator.eval_seconds, 1),
         "steps_per_s": round(model.num_timesteps * cfg.action_repeat / wall, 1),
-        "best_timesteps": evaluator.best_step, "best_eval": {k: v for k, v in best.items() if "/" in k},
+        "best_timesteps": evaluator.best_step, "best_by": cfg.best_by, "best_score": best["score"],
+        "best_eval": {k: v for k, v in best.items() if "/" in k},
+        "base_eval": {n: {k: v for k, v in m.items() if k.startswith(("rmse", "aae"))}
+                      for n, m in evaluator.base_eval.items()},
         "tensorboard": tb,
     }
     return info
