@@ -291,7 +291,7 @@ def _scheme(method: str):
         raise ValueError(f"integrator {method!r}: allowed: {', '.join(INTEGRATORS)}") from None
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rk4_rows(c, x, t1, t2, d, dt, out):  # pragma: no cover - compiled
     for i in range(x.shape[1]):
         di = (d[0, i], d[1, i], d[2, i], d[3, i], d[4, i], d[5, i])
@@ -299,7 +299,7 @@ def _rk4_rows(c, x, t1, t2, d, dt, out):  # pragma: no cover - compiled
             c, x[0, i], x[1, i], x[2, i], x[3, i], t1[i], t2[i], di, dt, ROTATION_LIMIT)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _euler_rows(c, x, t1, t2, d, dt, out):  # pragma: no cover - compiled
     for i in range(x.shape[1]):
         out[0, i], out[1, i], out[2, i], out[3, i] = euler_step(

@@ -87,3 +87,18 @@ def test_non_finite_actions_fail_only_their_row():
     assert np.all(np.isfinite(obs)) and np.all(np.isfinite(r))
     obs, r, term, trunc, info = venv.step(np.zeros((3, 2), np.float32))  # row 1 autoresets
     assert r[1] == 0.0 and not term.any()
+
+
+def test_noise_blocks_match_single_env_across_a_block_boundary():
+    from smc_gym.disturbances import NOISE_BLOCK
+
+    n_steps = NOISE_BLOCK + 50
+    venv = make_vec(2, scenario="case2", horizon=n_steps * 1e-3)
+    envs = [gym.make("TwoLinkTracking-v0", scenario="case2", horizon=n_steps * 1e-3) for _ in range(2)]
+    obs_v, _ = venv.reset(seed=3)
+    singles = [e.reset(seed=3 + i)[0] for i, e in enumerate(envs)]
+    a = np.zeros((2, 2), np.float32)
+    for _ in range(n_steps):
+        obs_v, *_ = venv.step(a)
+        singles = [e.step(a[i])[0] for i, e in enumerate(envs)]
+        np.testing.assert_allclose(obs_v, np.array(singles), rtol=0, atol=1e-12)

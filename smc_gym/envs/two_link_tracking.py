@@ -209,10 +209,10 @@ class TwoLinkTrackingEnv(gym.Env):
         q1, q2, dq1, dq2 = self._state
         if self._noise_scale is not None:
             i = self._k % NOISE_BLOCK
-            if i == 0 and self._k > 0:
-                self._noise = self.np_random.standard_normal((NOISE_BLOCK, 4))
             n1, n2, n3, n4 = (self._noise[i] * self._noise_scale).tolist()
             q1, q2, dq1, dq2 = q1 + n1, q2 + n2, dq1 + n3, dq2 + n4
+            if i == NOISE_BLOCK - 1:  # block used up: draw the next one
+                self._noise = self.np_random.standard_normal((NOISE_BLOCK, 4))
         qd1, qd2, dqd1, dqd2, ddqd1, ddqd2 = self.reference.scalar(t)
         self._obs = obs = np.array((q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
                                     q1 - qd1, q2 - qd2, dq1 - dqd1, dq2 - dqd2))
