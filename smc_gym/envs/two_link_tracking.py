@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..disturbances import NOISE_BLOCK, make_disturbance
-from ..dynamics import step_scalar
+from ..dynamics import _lumped, _scheme, euler_step
 from ..references import make_reference
 from ..scenarios import DEFAULT_SCENARIO, Scenario, load_scenario
 from .render import render_arm
@@ -133,7 +133,8 @@ class TwoLinkTrackingEnv(gym.Env):
         self._obs = np.zeros(OBS_DIM)
         # hot-loop constants, read once
         self._tau_max_pair = sc.tau_max
-        self._integrator, self._substeps, self._h = sc.integrator, sc.substeps, sc.dt / sc.substeps
+        self._scheme, self._c = _scheme(sc.integrator), _lumped(self.arm.params)
+        self._substeps, self._h = sc.substeps, sc.dt / sc.substeps
         self._w_e, self._w_u = sc.reward.error_weight, sc.reward.torque_weight
         self._speed_limit = sc.max_joint_speed
 
@@ -172,9 +173,11 @@ class TwoLinkTrackingEnv(gym.Env):
         t1, t2 = a1 * tm1, a2 * tm2
         q1, q2, dq1, dq2 = self._state
         dist = self.disturbance.scalar
-        p, method, n_sub, h = self.arm.params, self._integrator, self._substeps, self._h
-        for i in range(n_sub):
-            q1, q2, dq1, dq2 = step_scalar(p, q1, q2, dq1, dq2, t1, t2, t0 + i * h, h, dist, method)
+        scheme, c, h = self._scheme, self._c, self._h
+        for i in range(self._substeps):  # the disturbance at the scheme's stage times
+            ti = t0 + i * h
+            d = dist(ti) if scheme is euler_step else (*dist(ti), *dist(ti + 0.5 * h), *dist(ti + h))
+            q1, q2, dq1, dq2 = scheme(c, q1, q2, dq1, dq2, t1, t2, d, h)
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(dq1) and math.isfinite(dq2)):
             return self._fail("non-finite state", t0, (t1, t2), saturated)
         self._state = (q1, q2, dq1, dq2)
