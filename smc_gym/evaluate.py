@@ -423,6 +423,10 @@ def run_all(plan: Plan, n_jobs: int, progress: bool = True) -> list[RunResult]:
     results: list = [None] * len(plan.jobs)
     bar = tqdm(total=len(plan.jobs), desc="runs", unit="run", disable=not progress, file=sys.stderr,
                dynamic_ncols=True, leave=False)
+    torch = sys.modules.get("torch")  # trained agents: one thread everywhere, so --jobs cannot change a bit
+    torch_threads = torch.get_num_threads() if torch is not None else None
+    if torch is not None:
+        torch.set_num_threads(1)
     try:
         if n_jobs <= 1 or len(plan.jobs) <= 1:
             for i in order:
@@ -441,6 +445,8 @@ def run_all(plan: Plan, n_jobs: int, progress: bool = True) -> list[RunResult]:
     finally:
         bar.close()
         _WORKER_JOBS = []
+        if torch is not None:
+            torch.set_num_threads(torch_threads)
     return results
 
 
