@@ -993,16 +993,39 @@ def paper_check_md(plan: Plan, results: Sequence[RunResult], ranked: dict[str, l
         for c, label in PAPER_CONTROLLERS.items():
             (pr, pa), r = PAPER_TABLE1[c], rs[c]
             if r is None:
-                rows.append([label, f"{pr[0]:.4f}/{pr[1]:.4f}", "not run", f"{pa[0]:.4f}/{pa[1]:.4f}", "not run", ""])
+                rows.append([label, f"{pr[0]:.4f}/{pr[1]:.4f}", "not run", f"{pa[0]:.4f}/{pa[1]:.4f}", "not run", "", ""])
                 continue
             s = summarize(r)
             ours_r = " / ".join(_pm(s.mean["rmse_deg"][j], s.std["rmse_deg"][j], "{:.4f}") for j in range(2))
             ours_a = " / ".join(_pm(s.mean["aae_deg"][j], s.std["aae_deg"][j], "{:.4f}") for j in range(2))
             ratio = "/".join(f"{s.mean['rmse_deg'][j] / pr[j]:.2f}" for j in range(2))
-            rows.append([label, f"{pr[0]:.4f}/{pr[1]:.4f}", ours_r, f"{pa[0]:.4f}/{pa[1]:.4f}", ours_a, ratio])
+            steady = "/".join(_f(float(s.mean["rmse_2nd_half_deg"][j]), "{:.4f}") for j in range(2))
+            rows.append([label, f"{pr[0]:.4f}/{pr[1]:.4f}", ours_r, f"{pa[0]:.4f}/{pa[1]:.4f}", ours_a, ratio, steady])
         lines += _md_table(["controller", "paper RMSE j1/j2", "ours RMSE j1 / j2", "paper AAE j1/j2",
-                            "ours AAE j1 / j2", "ours / paper RMSE j1/j2"], rows, "lrrrrr")
-        lines += [""]
+                            "ours AAE j1 / j2", "ours / paper RMSE j1/j2", "ours RMSE, 2nd half only, j1/j2"],
+                           rows, "lrrrrrr")
+        between, above = [], []
+        for c, label in PAPER_CONTROLLERS.items():
+            if rs[c] is None:
+                continue
+            s = summarize(rs[c])
+            for j in range(2):
+                paper = PAPER_TABLE1[c][0][j]
+                tag = f"{c} j{j + 1}"
+                if s.mean["rmse_2nd_half_deg"][j] < paper < s.mean["rmse_deg"][j]:
+                    between.append(tag)
+                elif s.mean["rmse_2nd_half_deg"][j] >= paper:
+                    above.append(tag)
+        note = ("Our whole-episode RMSE is dominated by the transient from our initial error (0.2 rad on both "
+                "joints); the paper states neither its initial error nor its horizon. The last column is the RMSE "
+                "of the second half alone (the steady state under disturbance and noise). ")
+        if between:
+            note += (f"The paper's value lies between our steady-state and whole-episode RMSE for {len(between)} of "
+                     f"{2 * sum(v is not None for v in rs.values())} entries ({', '.join(between)})")
+        if above:
+            note += (f"; our steady state alone is above the paper's value for {', '.join(above)} (a residual "
+                     "ripple under our arm and disturbance that the paper's numbers do not leave room for)")
+        lines += ["", note.rstrip() + ".", ""]
     lines += ["## Claims", "", f"Settling band: |e| < {plan.settle_threshold_deg:g} deg (see leaderboard.md).", ""]
     rows = []
     for i, (claim, crit, measured, verdict, why) in enumerate(_claims(plan, results), 1):

@@ -14,6 +14,7 @@ settling_time_s                s          t_k of the last sample with |e_k| >= t
                                           below the threshold to the end of the episode. 0 if no sample
                                           reaches the threshold; inf if the last sample does (not settled)
 max_err_2nd_half_deg           deg        max |e_k| over the second half of the samples (k >= T // 2)
+rmse_2nd_half_deg              deg        Eq. (58) over the second half of the samples only (steady state)
 control_effort_N2m2s           N^2 m^2 s  sum_k tau_k^2 dt, the integral of tau^2 under the zero-order hold
 chattering_Nm                  N m        sum_k |tau_(k+1) - tau_k|, the total variation of the torque
 saturation_frac                -          fraction of steps with |a_k| >= 1 (the torque at its limit)
@@ -29,7 +30,7 @@ import numpy as np
 
 __all__ = [
     "Metric", "METRICS", "DEFAULT_SETTLE_THRESHOLD_DEG", "rmse_deg", "aae_deg", "settling_time",
-    "max_error_second_half_deg", "control_effort", "chattering", "saturation_fraction", "episode_metrics",
+    "max_error_second_half_deg", "rmse_second_half_deg", "control_effort", "chattering", "saturation_fraction", "episode_metrics",
 ]
 
 #: [deg] default settling band: |e| < 0.5 deg. The paper's arm keeps joint 2 within ~0.1-0.2 deg of the
@@ -53,6 +54,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("aae_deg", "deg", "AAE", "average absolute tracking error, Eq. (59)"),
     Metric("settling_time_s", "s", "settling", "last time |e| >= the settling threshold (inf: not settled)"),
     Metric("max_err_2nd_half_deg", "deg", "max|e| 2nd half", "max |e| over the second half of the episode"),
+    Metric("rmse_2nd_half_deg", "deg", "RMSE 2nd half", "RMSE (Eq. 58) over the second half of the episode"),
     Metric("control_effort_N2m2s", "N^2 m^2 s", "effort", "integral of tau^2 dt"),
     Metric("chattering_Nm", "N m", "chattering", "total variation of the torque, sum |tau_(k+1) - tau_k|"),
     Metric("saturation_frac", "-", "saturation", "fraction of steps with the torque at its limit"),
@@ -86,6 +88,12 @@ def max_error_second_half_deg(e: np.ndarray) -> np.ndarray:
     """max |e| [deg] over samples k >= T // 2."""
     e = np.asarray(e, dtype=np.float64)
     return np.degrees(np.max(np.abs(e[e.shape[0] // 2:]), axis=0))
+
+
+def rmse_second_half_deg(e: np.ndarray) -> np.ndarray:
+    """RMSE of Eq. (58) [deg] over samples k >= T // 2 (the steady state)."""
+    e = np.asarray(e, dtype=np.float64)
+    return rmse_deg(e[e.shape[0] // 2:])
 
 
 def control_effort(tau: np.ndarray, dt: float) -> np.ndarray:
@@ -125,6 +133,7 @@ def episode_metrics(e: np.ndarray, tau: np.ndarray, action: np.ndarray, dt: floa
             "aae_deg": aae_deg(e_),
             "settling_time_s": settling_time(e_, dt, threshold),
             "max_err_2nd_half_deg": max_error_second_half_deg(e_),
+            "rmse_2nd_half_deg": rmse_second_half_deg(e_),
             "control_effort_N2m2s": control_effort(tau_, dt),
             "chattering_Nm": chattering(tau_),
             "saturation_frac": saturation_fraction(a_),

@@ -44,6 +44,11 @@ def test_max_error_second_half():
     np.testing.assert_allclose(m.max_error_second_half_deg(rad([[9], [9], [4], [1], [0]])), [4.0], rtol=1e-12)
 
 
+def test_rmse_second_half():
+    e = rad([[9], [9], [9], [3], [-4], [0]])  # T = 6: samples 3, 4, 5 -> sqrt(25 / 3)
+    np.testing.assert_allclose(m.rmse_second_half_deg(e), [math.sqrt(25 / 3)], rtol=1e-12)
+
+
 def test_control_effort_chattering_saturation():
     tau = np.array([[1.0, -2.0], [2.0, -2.0], [3.0, 2.0]])
     # sum tau^2 dt: (1 + 4 + 9) * 0.5 = 7; (4 + 4 + 4) * 0.5 = 6
@@ -75,6 +80,7 @@ def test_episode_metrics_full_and_early_termination():
     np.testing.assert_allclose(out["chattering_Nm"][1], m.chattering(tau[:7, 1]))
     np.testing.assert_allclose(out["saturation_frac"][1], m.saturation_fraction(a[:7, 1]))
     np.testing.assert_allclose(out["max_err_2nd_half_deg"][1], m.max_error_second_half_deg(e[:7, 1]))
+    np.testing.assert_allclose(out["rmse_2nd_half_deg"][1], m.rmse_second_half_deg(e[:7, 1]))
     np.testing.assert_allclose(out["settling_time_s"][0], m.settling_time(e[:, 0], 0.01, np.radians(0.5)))
 
 
@@ -88,6 +94,7 @@ def test_episode_metrics_hand_values():
     assert out["aae_deg"][0, 0] == pytest.approx(3.3 / 4)
     assert out["settling_time_s"][0].tolist() == [pytest.approx(1.0), 0.0]  # last >= 0.5 deg: sample 1, t = 1.0 s
     assert out["max_err_2nd_half_deg"][0, 0] == pytest.approx(0.2)
+    assert out["rmse_2nd_half_deg"][0, 0] == pytest.approx(math.sqrt((0.04 + 0.01) / 2))
     assert out["control_effort_N2m2s"][0, 0] == pytest.approx((16 + 4 + 4 + 0) * 0.5)
     assert out["chattering_Nm"][0, 0] == pytest.approx(2 + 0 + 2)
     assert out["saturation_frac"][0].tolist() == [0.25, 0.0]
