@@ -35,6 +35,8 @@ Outputs in DIR (all regenerated; written to a temporary folder inside DIR, then 
 ``leaderboard.md``, ``paper_check.md``, ``settling_sweep.csv`` and ``figures/*.png``. The three text
 files and the sweep CSV are byte-identical across runs of the same command (fixed float formats,
 sorted rows, no timestamps); each records the package versions, the seeds and a hash of the configs.
+Outputs of an earlier run that this run does not produce are removed (only the evaluator's own file
+names; other files in DIR are left alone; ``--no-figures`` keeps the old figures).
 
 Bad input (unknown scenario or controller, malformed YAML, unknown key, parameter out of range,
 unwritable DIR), or a run that fails midway: exit status 2, one line on stderr, no file in DIR changed.
@@ -636,6 +638,7 @@ def scenario_tables(sc: Scenario, summaries: list[Summary]) -> list[str]:
     return out + ["", "Further metrics (same order; mean ± std over the same runs):", ""] + _md_table(head2, rows2)
 
 
+OUTPUT_FILES = ("results.csv", "leaderboard.md", "paper_check.md", "settling_sweep.csv")
 FIGURE_CAPTIONS = {
     "fig1_tracking.png": "trajectory tracking, case1 (paper Fig. 1)",
     "fig2_error.png": "tracking error with the second half enlarged, case1 (Fig. 2)",
@@ -750,13 +753,24 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
     return written
 
 
-def commit(staging: Path, out: Path, written: list[Path]) -> None:
-    """Move the staged files into DIR (os.replace: each file is either the old or the new one)."""
+def commit(staging: Path, out: Path, written: list[Path], figures: bool = True) -> None:
+    """Move the staged files into DIR (os.replace: each file is either the old or the new one), then
+    delete this command's outputs from an earlier run that this run did not produce (e.g. a
+    settling_sweep.csv or fig7 when no scenario has initial conditions), so DIR never mixes runs.
+    Only the evaluator's own file names are touched; with ``figures=False`` old figures are kept."""
     # text results last, so a reader that sees a new leaderboard.md also sees its figures
     order = sorted(written, key=lambda p: (p.parent == Path("."), p.name == "leaderboard.md", str(p)))
     for rel in order:
         (out / rel).parent.mkdir(parents=True, exist_ok=True)
         os.replace(staging / rel, out / rel)
+    ours = [Path(n) for n in OUTPUT_FILES]
+    if figures:
+        ours += [Path("figures") / n for n in FIGURE_CAPTIONS]
+    for rel in set(ours) - set(written):
+        try:
+            (out / rel).unlink()
+        except FileNotFoundError:
+            pass
 
 
 # --- the paper check ------------------------------------------------------------------------------
@@ -1080,7 +1094,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             written = write_outputs(plan, results, staging, figures=not args.no_figures, jobs=n_jobs)
         except Exception as exc:
             return fail(f"writing the outputs failed: {type(exc).__name__}: {exc}")
-        commit(staging, out, written)
+        commit(staging, out, written, figures=not args.no_figures)
         ok = True
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -187,6 +187,31 @@ def test_tiny_scenario_file(tmp_path):
     assert (out / "figures" / "fig1_tracking.png").is_file()
 
 
+def test_stale_outputs_of_an_earlier_run_removed(tmp_path):
+    out = tmp_path / "o"
+    common = ["--controllers", "proposed", "--seeds", "1", "--horizon", H, "--quiet", "--out", str(out)]
+    assert ev.main(["--scenarios", "initial-conditions", *common]) == 0
+    assert (out / "settling_sweep.csv").is_file() and (out / "figures" / "fig7_initial_conditions.png").is_file()
+    (out / "notes.txt").write_text("mine")
+    assert ev.main(["--scenarios", "case1", *common]) == 0
+    assert not (out / "settling_sweep.csv").exists() and not (out / "figures" / "fig7_initial_conditions.png").exists()
+    assert (out / "figures" / "fig1_tracking.png").is_file() and (out / "notes.txt").read_text() == "mine"
+
+
+def test_config_hash_tracks_settings(tmp_path):
+    def digest(*extra):
+        out = tmp_path / f"o{len(list(tmp_path.iterdir()))}"
+        assert ev.main(["--scenarios", "case1", "--controllers", "proposed", *BASE, "--no-figures", "--out", str(out),
+                        *extra]) == 0
+        line = next(ln for ln in (out / "results.csv").read_text().splitlines() if "config sha256" in ln)
+        return line.split("sha256: ")[1].split()[0]
+
+    base = digest()
+    assert digest() == base
+    assert digest("--settle-threshold", "0.25") != base
+    assert digest("--horizon", "0.04") != base
+
+
 def test_help_and_real_exit_status(tmp_path):
     r = subprocess.run([sys.executable, "-m", "smc_gym.evaluate", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "--scenarios" in r.stdout and "--out" in r.stdout
