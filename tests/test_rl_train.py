@@ -236,3 +236,30 @@ def test_config_round_trip_and_errors():
     assert cfg.replace(seed=5).seed == 5
     with pytest.raises(ConfigError, match="algo"):
         AgentConfig.from_dict({"algo": "td3"})
+
+
+@pytest.mark.parametrize("agent", list(TINY))
+def test_numpy_fast_path_equals_torch(trained, agent):
+    env = gym.make("TwoLinkTracking-v0", scenario=TINY[agent]["scenario"], horizon=0.05)
+    fast = load_agent(trained[agent], env)
+    assert fast._fast is not None
+    slow = load_agent(trained[agent], env)
+    slow._fast = None
+    obs = np.random.default_rng(1).normal(size=(32, 14))
+    np.testing.assert_allclose(fast.predict(obs)[0], slow.predict(obs)[0], atol=1e-6)
+    np.testing.assert_allclose(fast.predict(obs[0])[0], slow.predict(obs[0])[0], atol=1e-6)
+
+
+def test_time_shifted_training_envs_keep_the_initial_error():
+    from smc_gym.rl.train import shifted_reference_overrides
+
+    cfg = load_agent_config("sac").replace(train_time_shifts=4, train_horizon=0.5)
+    errors, refs = [], []
+    for rank in range(4):
+        env = gym.make("TwoLinkTracking-v0", scenario=cfg.scenario, **shifted_reference_overrides(cfg, rank))
+        obs, _ = env.reset(seed=0)
+        errors.append(obs[10:12])
+        refs.append(obs[4:6])
+        assert env.unwrapped.max_steps == 500
+    np.testing.assert_allclose(errors, [errors[0]] * 4, atol=1e-12)
+    assert len({tuple(np.round(r, 6)) for r in refs}) == 4  # four different points of the cycle

@@ -153,6 +153,8 @@ class AgentConfig:
     scenario: str = "case1"  #: training scenario (name under configs/scenarios/ or a path)
     train_horizon: float | None = None  #: [s] horizon override during training; None = the scenario's
     action_repeat: int = 1  #: training only: the RL action is held this many control periods
+    train_time_shifts: int = 1  #: training only: env i starts the sine reference (i mod k)/k of a period
+    #: later (q0 keeps the initial error), so short episodes cover the whole cycle; 1 = no shift
     n_timesteps: int = 100_000  #: env steps (control periods) of training, summed over envs
     n_envs: int = 1
     seed: int = 0
@@ -185,6 +187,8 @@ class AgentConfig:
         _require("", 0 <= self.beta <= 1, "beta", self.beta, "allowed 0 <= beta <= 1")
         _require("", self.train_horizon is None or self.train_horizon > 0, "train_horizon", self.train_horizon,
                  "allowed > 0 s or null")
+        _require("", 1 <= self.train_time_shifts <= 256, "train_time_shifts", self.train_time_shifts,
+                 "allowed 1..256")
         _require("", 1 <= self.action_repeat <= 1000, "action_repeat", self.action_repeat, "allowed 1..1000")
         _require("", self.n_timesteps >= 1, "n_timesteps", self.n_timesteps, "allowed >= 1")
         _require("", 1 <= self.n_envs <= 256, "n_envs", self.n_envs, "allowed 1..256")

@@ -45,6 +45,52 @@ class ObsNormalizer:
         return np.clip((x - self.mean) / self.std, -self.clip_obs, self.clip_obs)
 
 
+_ACTIVATIONS = {
+    "ReLU": lambda x: np.maximum(x, 0.0),
+    "Tanh": np.tanh,
+    "ELU": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "LeakyReLU": lambda x: np.where(x > 0, x, 0.01 * x),
+}
+
+
+def numpy_actor(policy: Any):
+    """The deterministic action of an SB3 MlpPolicy (SAC: tanh(mu); PPO: the Gaussian mean) as a
+    float32 numpy function, or None when the network is not a plain MLP. A single-row forward pass in
+    numpy costs a few microseconds where torch costs about 100 (the evaluator runs 10,000-step episodes);
+    it agrees with SB3's predict to float32 rounding (tested to 1e-6)."""
+    import torch.nn as nn
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    if hasattr(policy, "actor") and hasattr(policy.actor, "latent_pi"):  # SAC
+        actor = policy.actor
+        if getattr(actor, "use_sde", False) or not isinstance(actor.features_extractor, FlattenExtractor):
+            return None
+        modules, head, squash = list(actor.latent_pi), actor.mu, True
+    elif hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # PPO
+        fe = getattr(policy, "pi_features_extractor", policy.features_extractor)
+        if getattr(policy, "use_sde", False) or not isinstance(fe, FlattenExtractor):
+            return None
+        modules, head, squash = list(policy.mlp_extractor.policy_net), policy.action_net, False
+    else:
+        return None
+    layers = []
+    for m in modules + [head]:
+        if isinstance(m, nn.Linear):
+            layers.append(("linear", m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()))
+        elif type(m).__name__ in _ACTIVATIONS and (type(m).__name__ != "LeakyReLU" or m.negative_slope == 0.01):
+            layers.append(("act", _ACTIVATIONS[type(m).__name__], None))
+        else:
+            return None
+
+    def forward(x: np.ndarray) -> np.ndarray:
+        h = np.asarray(x, np.float32)
+        for kind, a, b in layers:
+            h = (h @ a + b) if kind == "linear" else a(h).astype(np.float32)
+        return np.tanh(h) if squash else np.clip(h, -1.0, 1.0)
+
+    return forward
+
+
 class AgentPolicy:
     """A trained SB3 model (plus optional base policy and normalization) as one fixed policy."""
 
@@ -60,8 +106,8 @@ class AgentPolicy:
         self.include_base_action = bool(config.include_base_action and base is not None)
         self.normalizer = normalizer
         self.name = name or config.name
-        self.observation_space = None
         self.action_space = model.action_space
+        self._fast = numpy_actor(model.policy)  # deterministic actions without torch (None: use torch)
 
     def _rl_input(self, obs: np.ndarray, a_base: np.ndarray) -> np.ndarray:
         x = rl_observation(obs, a_base if self.include_base_action else None, self.config.observation)
@@ -80,10 +126,13 @@ class AgentPolicy:
         else:
             a_base, state = np.zeros((n, 2), np.float32), None
         x = self._rl_input(obs, a_base)
-        policy = self.model.policy
-        th = self._th
-        with th.no_grad():
-            a_rl = policy._predict(th.as_tensor(x, dtype=th.float32), deterministic=deterministic).numpy()
+        if deterministic and self._fast is not None:
+            a_rl = self._fast(x)
+        else:
+            th = self._th
+            with th.no_grad():
+                a_rl = self.model.policy._predict(th.as_tensor(x, dtype=th.float32),
+                                                  deterministic=deterministic).numpy()
         a = combine(a_base, np.clip(a_rl, -1.0, 1.0), self.beta)
         return (a[0] if single else a), state
 
@@ -133,4 +182,4 @@ def load_agent(path: str | os.PathLike, env: Any, name: str | None = None, **ove
     return AgentPolicy(model, config, base=base, normalizer=normalizer, name=name or path.name)
 
 
-__all__ = ["AgentPolicy", "ObsNormalizer", "load_agent", "AGENTS_DIR"]
+__all__ = ["AgentPolicy", "ObsNormalizer", "load_agent", "numpy_actor", "AGENTS_DIR"]

@@ -109,27 +109,59 @@ def make_base(cfg: AgentConfig, env: Any):
     return make_policy(cfg.residual, env)
 
 
-def make_train_env(cfg: AgentConfig, seed: int, monitor_dir: str | None = None):
-    """n_envs training envs as an SB3 VecEnv (VecNormalize on top when ``normalize``)."""
+def shifted_reference_overrides(cfg: AgentConfig, rank: int) -> dict[str, Any]:
+    """Scenario overrides of training env ``rank``: the training horizon and, with
+    ``train_time_shifts = k > 1``, the sine reference started (rank mod k)/k of its period later,
+    q_d(t) -> q_d(t + delta), with q0 = q_d(delta) + the scenario's initial error q0 - q_d(0)."""
+    import math as _m
+
+    from ..scenarios import load_scenario
+
+    overrides: dict[str, Any] = {"horizon": cfg.train_horizon} if cfg.train_horizon else {}
+    k = cfg.train_time_shifts
+    if k > 1 and rank % k:
+        sc = load_scenario(cfg.scenario)
+        ref = sc.reference
+        if ref.kind != "sine":
+            raise ConfigError(f"train_time_shifts={k}: needs a sine reference, scenario {sc.name!r} has {ref.kind!r}")
+        delta = (rank % k) / k * 2 * _m.pi / ref.omega[0]
+        phase = [p + w * delta for p, w in zip(ref.phase, ref.omega)]
+        qd0 = [o + a * _m.sin(p) for o, a, p in zip(ref.offset, ref.amplitude, ref.phase)]
+        qd_delta = [o + a * _m.sin(p) for o, a, p in zip(ref.offset, ref.amplitude, phase)]
+        overrides["reference"] = {"phase": phase}
+        overrides["q0"] = [q + b - a for q, a, b in zip(sc.q0, qd0, qd_delta)]
+    return overrides
+
+
+def make_train_env(cfg: AgentConfig, seed: int):
+    """n_envs training envs as an SB3 DummyVecEnv (VecNormalize on top when ``normalize``).
+
+    Built like SB3's make_vec_env (gym.make, action_space.seed(seed + rank), Monitor, wrappers,
+    venv.seed(seed)), with per-env scenario overrides (see shifted_reference_overrides)."""
     import gymnasium as gym
-    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from .. import ENV_ID
     from .residual import ResidualWrapper
 
-    overrides = {"horizon": cfg.train_horizon} if cfg.train_horizon else {}
+    def make(rank: int):
+        def init() -> gym.Env:
+            env = gym.make(ENV_ID, render_mode="rgb_array", scenario=cfg.scenario,
+                           **shifted_reference_overrides(cfg, rank))
+            env.action_space.seed(seed + rank)
+            env = Monitor(env)
+            env = ResidualWrapper(env, base=make_base(cfg, env), beta=cfg.beta,
+                                  include_base_action=cfg.include_base_action, action_repeat=cfg.action_repeat,
+                                  observation=cfg.observation)
+            if cfg.reward_clip is not None:
+                env = gym.wrappers.ClipReward(env, min_reward=-cfg.reward_clip)
+            return env
 
-    def wrap(env: gym.Env) -> gym.Env:
-        env = ResidualWrapper(env, base=make_base(cfg, env), beta=cfg.beta,
-                              include_base_action=cfg.include_base_action, action_repeat=cfg.action_repeat,
-                              observation=cfg.observation)
-        if cfg.reward_clip is not None:
-            env = gym.wrappers.ClipReward(env, min_reward=-cfg.reward_clip)
-        return env
+        return init
 
-    venv = make_vec_env(ENV_ID, n_envs=cfg.n_envs, seed=seed, env_kwargs={"scenario": cfg.scenario, **overrides},
-                        wrapper_class=wrap, vec_env_cls=DummyVecEnv, monitor_dir=monitor_dir)
+    venv = DummyVecEnv([make(i) for i in range(cfg.n_envs)])
+    venv.seed(seed)
     if cfg.normalize or cfg.normalize_reward:
         venv = VecNormalize(venv, norm_obs=cfg.normalize, norm_reward=cfg.normalize_reward,
                             clip_obs=cfg.clip_obs, gamma=cfg.hyperparams.gamma)
@@ -196,7 +228,7 @@ def train(cfg: AgentConfig, workdir: Path, progress: bool = True) -> dict[str, A
                 tb_log_name=cfg.name, progress_bar=False)
     wall = time.perf_counter() - t0
     venv.close()
-    write_learning_curve(evaluator.rows, workdir)
+    write_learning_curve(evaluator.rows, workdir, evaluator.base_eval, cfg.residual)
     best = next(r for r in evaluator.rows if r["timesteps"] == evaluator.best_step and r["best"])
     info = {
         "agent": cfg.name, "algo": cfg.algo, "residual": cfg.residual, "scenario": cfg.scenario,
@@ -212,7 +244,8 @@ def train(cfg: AgentConfig, workdir: Path, progress: bool = True) -> dict[str, A
     return info
 
 
-def write_learning_curve(rows: list[dict[str, Any]], workdir: Path) -> None:
+def write_learning_curve(rows: list[dict[str, Any]], workdir: Path, base_eval: dict | None = None,
+                         base_name: str | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -229,7 +262,11 @@ def write_learning_curve(rows: list[dict[str, Any]], workdir: Path) -> None:
     for key in keys:
         if key.endswith("/rmse_mean"):
             y = [r[key] if math.isfinite(r[key]) else math.nan for r in rows]
-            ax1.plot(x, y, marker="o", ms=3, label=key.split("/")[0])
+            line, = ax1.plot(x, y, marker="o", ms=3, label=key.split("/")[0])
+            base = (base_eval or {}).get(key.split("/")[0])
+            if base is not None and math.isfinite(base["rmse_mean"]):
+                ax1.axhline(base["rmse_mean"], color=line.get_color(), ls="--", lw=1,
+                            label=f"{key.split('/')[0]}: {base_name} alone")
     ax1.set(xlabel="control periods trained", ylabel="mean RMSE over both joints [deg]",
             title="tracking evaluation (deterministic, full scenario)")
     best = [r["timesteps"] for r in rows if r.get("best")]
