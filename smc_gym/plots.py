@@ -182,7 +182,7 @@ def _estimates(results, colors, scenario, folder, written):
                         ls=_STYLE[res.controller], lw=1.3, label=res.controller)
             ax.set_ylabel(f"joint {j + 1}: $\\hat v_{k + 1}$")
             ax.grid(alpha=0.3)
-        axes[0].legend(loc="upper left", fontsize=8, ncol=2)
+        axes[0].legend(loc="lower right", fontsize=8, ncol=2)
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(f"Adaptive estimate $\\hat v_{k + 1}$ (Eq. 19), {scenario} (cf. Fig. {fig_no})")
         _save(fig, folder, f"fig{fig_no}_v{k + 1}.png", written)
