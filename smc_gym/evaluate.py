@@ -650,6 +650,7 @@ FIGURE_CAPTIONS = {
     "fig8_noise_error.png": "tracking error under measurement noise, case2 (Fig. 8)",
     "fig9_noise_torque.png": "control torque under measurement noise, case2 (Fig. 9)",
     "fig10_settling_vs_initial_error.png": "settling time vs initial error with the bound T1 + T2 (not in the paper)",
+    "fig11_errors_all_scenarios.png": "tracking error of every controller on every scenario, symlog (not in the paper)",
 }
 
 

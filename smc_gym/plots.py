@@ -13,6 +13,7 @@ fig7_initial_conditions.png            q per joint from each initial condition, 
 fig8_noise_error.png                   e per joint under measurement noise, case2 (Fig. 8)
 fig9_noise_torque.png                  torque per joint under measurement noise, case2 (Fig. 9)
 fig10_settling_vs_initial_error.png    settling time vs initial error (log), with T1 + T2 (not in the paper)
+fig11_errors_all_scenarios.png         tracking error of every policy on every scenario (not in the paper)
 =====================================  ==========================================================================
 
 Every time series is the first seed of the scenario's first initial condition. Figures 4-6 show the
@@ -261,6 +262,30 @@ def _sweep(results, colors, bounds, scenario, folder, threshold_deg, written):
     _save(fig, folder, "fig10_settling_vs_initial_error.png", written)
 
 
+def _all_scenarios(by_scenario, colors, folder, written):
+    """Tracking error of every policy on every scenario (first seed, first q0), symlog in degrees."""
+    names = list(by_scenario)
+    fig, axes = plt.subplots(len(names), 2, figsize=(11, 2.3 * len(names) + 0.9), sharex=False, squeeze=False,
+                             constrained_layout=True)
+    for i, scn in enumerate(names):
+        for j in range(2):
+            ax = axes[i, j]
+            for res in by_scenario[scn]:
+                t, e = _series(res, "e")
+                ax.plot(t, np.degrees(e[:, j]), color=colors[res.controller], ls=_STYLE[res.controller],
+                        lw=1.5 if _STYLE[res.controller] == ":" else 1.0, label=res.controller)
+            ax.set_yscale("symlog", linthresh=0.1)
+            ax.set_title(f"{scn}, joint {j + 1}", fontsize=9)
+            ax.set_ylabel("e [deg]")
+            ax.grid(alpha=0.3)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 6), fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("Tracking error on every scenario (symlog: linear within 0.1 deg)")
+    _save(fig, folder, "fig11_errors_all_scenarios.png", written)
+
+
 _TASKS: list = []
 
 
@@ -310,6 +335,7 @@ def make_figures(results, bounds: dict, folder: Path, threshold_deg: float, jobs
                                 "Tracking error under measurement noise, case2 (cf. Fig. 8; inset: second half enlarged)")))
         tasks.append((_torques, (rs2, colors, "case2", folder, "fig9_noise_torque.png",
                                  "Control torque under measurement noise, case2 (cf. Fig. 9; inset: first 0.3 s enlarged)")))
+    tasks.append((_all_scenarios, (by_scenario, colors, folder)))
     _TASKS[:] = tasks
     try:
         if jobs <= 1:

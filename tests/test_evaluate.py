@@ -88,7 +88,8 @@ def test_end_to_end_all_outputs(tmp_path, capsys):
     figs = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert figs == sorted(["fig1_tracking.png", "fig2_error.png", "fig3_torque.png", "fig4_v1.png", "fig5_v2.png",
                            "fig6_v3.png", "fig7_initial_conditions.png", "fig8_noise_error.png",
-                           "fig9_noise_torque.png", "fig10_settling_vs_initial_error.png"])
+                           "fig9_noise_torque.png", "fig10_settling_vs_initial_error.png",
+                           "fig11_errors_all_scenarios.png"])
     assert not list(out.glob(".evaluate-tmp-*"))
 
     rows = read_csv(out / "results.csv")
