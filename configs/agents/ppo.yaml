@@ -6,15 +6,16 @@ residual: null
 beta: 0.2                   # pure RL: a = clip(beta a_rl), +-200 N m (tau_max is 1000 N m; case1 needs up to 166 N m)
 observation: full           # the feedforward needs q_d, dq_d, ddq_d
 scenario: case1
-train_horizon: 3.0          # [s] training episodes of 3,000 steps (evaluation: the full 10 s scenario)
+train_horizon: 1.0          # [s] training episodes of 1,000 steps (evaluation: the full 10 s scenario) ...
+train_time_shifts: 8        # ... env i starting the reference i/8 of its period later: the 8 envs cover the cycle
 action_repeat: 10           # training only: the action is held 10 control periods (10 ms); deployed: every 1 ms
-n_timesteps: 2000000        # control periods (200,000 PPO decisions over 8 envs)
+n_timesteps: 10000000       # control periods (1,000,000 PPO decisions over 8 envs)
 n_envs: 8
 seed: 0
-normalize: true
+normalize: true             # VecNormalize on observations, saved as vecnormalize.pkl and used when deployed
 normalize_reward: true      # PPO's value targets on a unit scale (training only)
-reward_clip: 100.0          # training only: the env's failure reward (up to -6e5 in one step) clipped to -100
-eval_freq: 100000
+reward_clip: 1000.0         # training only: the env's failure reward (up to -6e5 in one step) clipped to -1000
+eval_freq: 200000           # control periods between evaluations (deployed agent, full 10 s case1)
 eval_scenarios: [case1]
 eval_horizon: null
 policy: MlpPolicy

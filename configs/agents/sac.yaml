@@ -6,15 +6,16 @@ residual: null
 beta: 0.2                   # pure RL: a = clip(beta a_rl), +-200 N m (tau_max is 1000 N m; case1 needs up to 166 N m)
 observation: full           # the feedforward needs q_d, dq_d, ddq_d
 scenario: case1
-train_horizon: 3.0          # [s] training episodes of 3,000 steps (evaluation: the full 10 s scenario)
+train_horizon: 1.0          # [s] training episodes of 1,000 steps (evaluation: the full 10 s scenario) ...
+train_time_shifts: 4        # ... env i starting the reference i/4 of its period later: the 4 envs cover the cycle
 action_repeat: 10           # training only: the action is held 10 control periods (10 ms); deployed: every 1 ms
-n_timesteps: 300000
-n_envs: 1
+n_timesteps: 900000         # control periods (90,000 SAC decisions and gradient steps)
+n_envs: 4
 seed: 0
-normalize: true
+normalize: true             # VecNormalize on observations, saved as vecnormalize.pkl and used when deployed
 normalize_reward: false
-reward_clip: 100.0          # training only: the env's failure reward (up to -6e5 in one step) clipped to -100
-eval_freq: 10000
+reward_clip: 1000.0         # training only: the env's failure reward (up to -6e5 in one step) clipped to -1000
+eval_freq: 30000            # control periods between evaluations (deployed agent, full 10 s case1)
 eval_scenarios: [case1]
 eval_horizon: null
 policy: MlpPolicy
@@ -27,7 +28,8 @@ hyperparams:
   learning_starts: 1000
   batch_size: 256
   tau: 0.005
-  gamma: 0.95  # per 10 ms decision: a horizon of about 0.2 s
-  train_freq: 1
-  gradient_steps: 1
+  gamma: 0.95               # per 10 ms decision: a horizon of about 0.2 s
+  train_freq: 1             # every vector step (4 decisions) ...
+  gradient_steps: 4         # ... 4 gradient steps: one per decision
   ent_coef: auto_0.01
+  target_entropy: auto
