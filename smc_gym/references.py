@@ -79,9 +79,10 @@ class PointToPointReference:
         self.q_start = np.array(cfg.start)
         self.delta = np.array(cfg.goal) - self.q_start
         self.T = cfg.duration
+        self._s = (*self.q_start.tolist(), *self.delta.tolist())
 
-    def _profile(self, u, m):
-        # quintic s(u) = 10u^3 - 15u^4 + 6u^5 and its u-derivatives
+    def _profile(self, u):
+        """Quintic s(u) = 10u^3 - 15u^4 + 6u^5 and its time derivatives (floats or arrays)."""
         s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
         ds = 30.0 * u * u * (1.0 - u) * (1.0 - u)
         dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
@@ -89,13 +90,13 @@ class PointToPointReference:
 
     def scalar(self, t: float):
         u = min(max(t / self.T, 0.0), 1.0)
-        s, ds, dds = self._profile(u, math)
-        (a1, a2), (d1, d2) = self.q_start.tolist(), self.delta.tolist()
+        s, ds, dds = self._profile(u)
+        a1, a2, d1, d2 = self._s
         return a1 + d1 * s, a2 + d2 * s, d1 * ds, d2 * ds, d1 * dds, d2 * dds
 
     def batch(self, t: np.ndarray):
         u = np.clip(np.asarray(t, np.float64) / self.T, 0.0, 1.0)[:, None]
-        s, ds, dds = self._profile(u, np)
+        s, ds, dds = self._profile(u)
         return self.q_start + self.delta * s, self.delta * ds, self.delta * dds
 
 
