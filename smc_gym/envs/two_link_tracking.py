@@ -29,6 +29,33 @@ FAILURES = ("non-finite action", "non-finite state", "joint speed limit")
 FAILURE_ERROR = 2.0 * math.pi**2
 
 
+def spaces_of_one_env() -> tuple[spaces.Box, spaces.Box]:
+    """(action space, observation space) of one env: normalized torques a = tau / tau_max in
+    [-1, 1]^2 (float32), and the observation layout OBS_* above (float64). New objects each call (a
+    space carries its own random generator)."""
+    return (spaces.Box(-1.0, 1.0, (2,), np.float32),
+            spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64))
+
+
+def setup_task(env, scenario, render_mode, overrides) -> Scenario:
+    """What the single and the vector env share: check render_mode, load the scenario with its
+    overrides, and set ``render_mode``, ``scenario``, ``arm``, ``nominal_arm``, ``dt``, ``max_steps``,
+    ``tau_max``, ``reference`` and ``disturbance`` on ``env``."""
+    if render_mode is not None and render_mode not in env.metadata["render_modes"]:
+        raise ValueError(f"render_mode={render_mode!r}: allowed: None, 'rgb_array'")
+    env.render_mode = render_mode
+    env.scenario = sc = load_scenario(scenario, **overrides)
+    env.arm = sc.plant()
+    nominal = sc.nominal()
+    env.nominal_arm = env.arm if nominal == env.arm else nominal  # the same object without mismatch
+    env.dt = sc.dt
+    env.max_steps = sc.max_steps
+    env.tau_max = np.array(sc.tau_max)
+    env.reference = make_reference(sc.reference)
+    env.disturbance = make_disturbance(sc.disturbance)
+    return sc
+
+
 class TwoLinkTrackingEnv(gym.Env):
     r"""
     ## Description
@@ -112,20 +139,8 @@ class TwoLinkTrackingEnv(gym.Env):
 
     def __init__(self, scenario: str | Scenario = DEFAULT_SCENARIO, render_mode: str | None = None,
                  **overrides: Any):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r}: allowed: None, 'rgb_array'")
-        self.render_mode = render_mode
-        self.scenario = sc = load_scenario(scenario, **overrides)
-        self.arm = sc.plant()
-        nominal = sc.nominal()
-        self.nominal_arm = self.arm if nominal == self.arm else nominal
-        self.dt = sc.dt
-        self.max_steps = sc.max_steps
-        self.tau_max = np.array(sc.tau_max)
-        self.reference = make_reference(sc.reference)
-        self.disturbance = make_disturbance(sc.disturbance)
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
+        sc = setup_task(self, scenario, render_mode, overrides)
+        self.action_space, self.observation_space = spaces_of_one_env()
         self._noise_scale = sc.noise.scale() if sc.noise.enabled else None
         self._noise = np.zeros((NOISE_BLOCK, 4))
         self._k = 0

@@ -7,19 +7,18 @@ from typing import Any, Sequence
 import numba
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..disturbances import NOISE_BLOCK, make_disturbance
+from ..disturbances import NOISE_BLOCK
 from numba.extending import register_jitable
 
 from ..dynamics import ROTATION_LIMIT, _lumped, euler_step, rk4_step
-from ..references import make_reference, reference_columns
-from ..scenarios import DEFAULT_SCENARIO, Scenario, load_scenario
+from ..references import reference_columns
+from ..scenarios import DEFAULT_SCENARIO, Scenario
 from .render import render_arm
-from .two_link_tracking import FAILURE_ERROR, OBS_DIM
+from .two_link_tracking import FAILURE_ERROR, OBS_DIM, setup_task, spaces_of_one_env
 
 # The kernels use numba's numpy error model: no ZeroDivisionError checks (det M > 0 is guaranteed by
 # ArmParams' validation), which makes the per-row step about 15% faster.
@@ -148,21 +147,9 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
                  render_mode: str | None = None, **overrides: Any):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r}: allowed: None, 'rgb_array'")
         self.num_envs = N = num_envs
-        self.render_mode = render_mode
-        self.scenario = sc = load_scenario(scenario, **overrides)
-        self.arm = sc.plant()
-        nominal = sc.nominal()
-        self.nominal_arm = self.arm if nominal == self.arm else nominal
-        self.dt = sc.dt
-        self.max_steps = sc.max_steps
-        self.tau_max = np.array(sc.tau_max)
-        self.reference = make_reference(sc.reference)
-        self.disturbance = make_disturbance(sc.disturbance)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
+        sc = setup_task(self, scenario, render_mode, overrides)
+        self.single_action_space, self.single_observation_space = spaces_of_one_env()
         self.action_space = batch_space(self.single_action_space, N)
         self.observation_space = batch_space(self.single_observation_space, N)
         # measurement noise blocks (N, NOISE_BLOCK, 4) and their scale; a (1, 1, 4) zero block when off
