@@ -46,7 +46,8 @@ nonzero_s = st.floats(-1e6, 1e6).filter(lambda x: x != 0 and abs(x) > 1e-200)
 def test_s_times_s_dot_negative(law, s):
     s_dot = law(np.array([s, -s]))
     assert np.all(np.isfinite(s_dot))
-    assert s * s_dot[0] < 0 and -s * s_dot[1] < 0
+    # s * s_dot < 0, stated on the signs: the product itself underflows to 0 for |s| ~ 1e-186
+    assert np.sign(s_dot[0]) == -np.sign(s) and np.sign(s_dot[1]) == np.sign(s)
 
 
 @pytest.mark.parametrize("name", NAMES)
