@@ -8,7 +8,7 @@ scenario: case1
 train_horizon: 1.0
 action_repeat: 10
 train_time_shifts: 8
-n_timesteps: 10000000
+n_timesteps: 20000000
 n_envs: 8
 seed: 0
 normalize: true

@@ -9,7 +9,7 @@ scenario: case1
 train_horizon: 1.0          # [s] training episodes of 1,000 steps (evaluation: the full 10 s scenario) ...
 train_time_shifts: 8        # ... env i starting the reference i/8 of its period later: the 8 envs cover the cycle
 action_repeat: 10           # training only: the action is held 10 control periods (10 ms); deployed: every 1 ms
-n_timesteps: 10000000       # control periods (1,000,000 PPO decisions over 8 envs)
+n_timesteps: 20000000       # control periods (2,000,000 PPO decisions over 8 envs)
 n_envs: 8
 seed: 0
 normalize: true             # VecNormalize on observations, saved as vecnormalize.pkl and used when deployed
