@@ -8,7 +8,7 @@ scenario: case1
 train_horizon: 1.0
 action_repeat: 10
 train_time_shifts: 4
-n_timesteps: 2000000
+n_timesteps: 3000000
 n_envs: 4
 seed: 0
 normalize: true

@@ -9,7 +9,7 @@ scenario: case1
 train_horizon: 1.0          # [s] training episodes of 1,000 steps (evaluation: the full 10 s scenario) ...
 train_time_shifts: 4        # ... env i starting the reference i/4 of its period later: the 4 envs cover the cycle
 action_repeat: 10           # training only: the action is held 10 control periods (10 ms); deployed: every 1 ms
-n_timesteps: 2000000        # control periods (200,000 SAC decisions and gradient steps)
+n_timesteps: 3000000        # control periods (300,000 SAC decisions and gradient steps)
 n_envs: 4
 seed: 0
 normalize: true             # VecNormalize on observations, saved as vecnormalize.pkl and used when deployed
