@@ -33,9 +33,10 @@ __all__ = [
     "max_error_second_half_deg", "rmse_second_half_deg", "control_effort", "chattering", "saturation_fraction", "episode_metrics",
 ]
 
-#: [deg] default settling band: |e| < 0.5 deg. The paper's arm keeps joint 2 within ~0.1-0.2 deg of the
-#: reference in steady state under its disturbance (proposed, controller 2), so a tighter band would
-#: measure the disturbance ripple rather than the convergence.
+#: [deg] default settling band: |e| < 0.5 deg. On case1 (heavy arm, the paper's disturbance) proposed and
+#: controller 2 keep joint 2 within 0.11-0.20 deg of the reference in steady state (max |e| over the
+#: second half, leaderboard/), so a tighter band would measure the disturbance ripple rather than the
+#: convergence.
 DEFAULT_SETTLE_THRESHOLD_DEG = 0.5
 
 
