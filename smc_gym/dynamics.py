@@ -171,7 +171,10 @@ class TwoLinkArm:
         q, dq, tau = np.broadcast_arrays(
             np.asarray(q, np.float64), np.asarray(dq, np.float64), np.asarray(tau, np.float64)
         )
-        return _ddq(p, q[..., 0], q[..., 1], dq[..., 0], dq[..., 1], tau[..., 0], tau[..., 1], np)
+        q1, q2 = q[..., 0], q[..., 1]
+        ddq1, ddq2 = _rhs(_lumped(p), np.cos(q1), np.sin(q2), np.cos(q2), np.cos(q1 + q2),
+                          dq[..., 0], dq[..., 1], tau[..., 0], tau[..., 1])
+        return np.stack([ddq1, ddq2], -1)
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Torque tau = M ddq + C dq + G [N m] that produces ``ddq``, Eq. (3) with tau_d = 0."""
@@ -185,12 +188,6 @@ class TwoLinkArm:
         kinetic = 0.5 * np.einsum("...i,...ij,...j->...", dq, self.mass_matrix(q), dq)
         potential = p.g * (p.p4 * np.sin(q[..., 0]) + p.p5 * np.sin(q[..., 0] + q[..., 1]))
         return kinetic + potential
-
-
-def _ddq(p: ArmParams, q1, q2, dq1, dq2, t1, t2, m):
-    """ddq = M^-1 (tau - C dq - G) in closed form, Eq. (3); ``m`` is ``math`` (floats) or ``numpy``."""
-    ddq1, ddq2 = _rhs(_lumped(p), m.cos(q1), m.sin(q2), m.cos(q2), m.cos(q1 + q2), dq1, dq2, t1, t2)
-    return np.stack([ddq1, ddq2], -1) if m is np else (ddq1, ddq2)
 
 
 @register_jitable
@@ -292,21 +289,15 @@ def _scheme(method: str):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _rk4_rows(c, x, t1, t2, d, dt, out):  # pragma: no cover - compiled
+def _scheme_rows(c, x, t1, t2, d, dt, rk4, out):  # pragma: no cover - compiled
     for i in range(x.shape[1]):
         di = (d[0, i], d[1, i], d[2, i], d[3, i], d[4, i], d[5, i])
-        out[0, i], out[1, i], out[2, i], out[3, i] = rk4_step(
-            c, x[0, i], x[1, i], x[2, i], x[3, i], t1[i], t2[i], di, dt, ROTATION_LIMIT)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _euler_rows(c, x, t1, t2, d, dt, out):  # pragma: no cover - compiled
-    for i in range(x.shape[1]):
-        out[0, i], out[1, i], out[2, i], out[3, i] = euler_step(
-            c, x[0, i], x[1, i], x[2, i], x[3, i], t1[i], t2[i], d[:, i], dt, ROTATION_LIMIT)
-
-
-_ROW_KERNELS = {"rk4": _rk4_rows, "euler": _euler_rows}
+        if rk4:
+            out[0, i], out[1, i], out[2, i], out[3, i] = rk4_step(
+                c, x[0, i], x[1, i], x[2, i], x[3, i], t1[i], t2[i], di, dt, ROTATION_LIMIT)
+        else:
+            out[0, i], out[1, i], out[2, i], out[3, i] = euler_step(
+                c, x[0, i], x[1, i], x[2, i], x[3, i], t1[i], t2[i], di, dt)
 
 
 def _lumped(p: ArmParams):
@@ -318,9 +309,8 @@ def step_rows(p: ArmParams, x: np.ndarray, t1: np.ndarray, t2: np.ndarray, d: np
               method: str = "rk4") -> np.ndarray:
     """One step of N arms: x (4, N) rows q1, q2, dq1, dq2; torques t1, t2 (N,); d (6, N) the
     disturbance at the stage times (see above). Returns the new x (4, N)."""
-    _scheme(method)
     out = np.empty((4, x.shape[1]))
-    _ROW_KERNELS[method](_lumped(p), x, t1, t2, d, float(dt), out)
+    _scheme_rows(_lumped(p), x, t1, t2, d, float(dt), _scheme(method) is rk4_step, out)
     return out
 
 

@@ -23,7 +23,8 @@ OBS_E = slice(10, 12)  #: measured error e = q - q_d [rad]
 OBS_EDOT = slice(12, 14)  #: measured error rate e_dot = dq - dq_d [rad/s]
 OBS_DIM = 14
 
-FAILURES = ("non-finite action", "non-finite state", "joint speed limit")
+# info["failure"] of a failing step (None otherwise); the vector env reports the same strings
+NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT = "non-finite action", "non-finite state", "joint speed limit"
 #: Reward of a failing step, per remaining step: as if both joints stayed pi rad off target, so that
 #: ending an episode early never pays.
 FAILURE_ERROR = 2.0 * math.pi**2
@@ -159,9 +160,7 @@ class TwoLinkTrackingEnv(gym.Env):
         sc = self.scenario
         q0, dq0 = sc.q0, sc.dq0
         if options:
-            unknown = set(options) - {"q0", "dq0"}
-            if unknown:
-                raise ValueError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: q0, dq0")
+            check_reset_options(options)
             q0 = _pair(options.get("q0", q0), "q0")
             dq0 = _pair(options.get("dq0", dq0), "dq0")
         self._state = (*map(float, q0), *map(float, dq0))
@@ -169,7 +168,6 @@ class TwoLinkTrackingEnv(gym.Env):
         self.disturbance.set_params(self.disturbance.sample(self.np_random))
         if self._noise_scale is not None:
             self._noise = self.np_random.standard_normal((NOISE_BLOCK, 4))
-        self._last_action = (0.0, 0.0)
         obs = self._observe(0.0)
         return obs, {"q": np.array(self._state[:2]), "dq": np.array(self._state[2:]), "t": 0.0}
 
@@ -180,7 +178,7 @@ class TwoLinkTrackingEnv(gym.Env):
         a1, a2 = a.tolist()
         t0 = self._k * self.dt
         if not (math.isfinite(a1) and math.isfinite(a2)):
-            return self._fail("non-finite action", t0, (0.0, 0.0), False)
+            return self._fail(NON_FINITE_ACTION, t0, (0.0, 0.0), False)
         saturated = not (-1.0 < a1 < 1.0 and -1.0 < a2 < 1.0)
         a1 = min(max(a1, -1.0), 1.0)
         a2 = min(max(a2, -1.0), 1.0)
@@ -194,7 +192,7 @@ class TwoLinkTrackingEnv(gym.Env):
             d = dist(ti) if scheme is euler_step else (*dist(ti), *dist(ti + 0.5 * h), *dist(ti + h))
             q1, q2, dq1, dq2 = scheme(c, q1, q2, dq1, dq2, t1, t2, d, h)
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(dq1) and math.isfinite(dq2)):
-            return self._fail("non-finite state", t0, (t1, t2), saturated)
+            return self._fail(NON_FINITE_STATE, t0, (t1, t2), saturated)
         self._state = (q1, q2, dq1, dq2)
         self._k = k = self._k + 1
         t = k * self.dt
@@ -203,7 +201,7 @@ class TwoLinkTrackingEnv(gym.Env):
         reward = -(self._w_e * (e1 * e1 + e2 * e2) + self._w_u * (a1 * a1 + a2 * a2))
         failure = None
         if abs(dq1) > self._speed_limit or abs(dq2) > self._speed_limit:
-            failure = "joint speed limit"
+            failure = SPEED_LIMIT
             reward = self._failure_reward()
         d1, d2 = dist(t)
         v = np.array((e1, e2, q1, q2, dq1, dq2, t1, t2, d1, d2))
@@ -238,7 +236,7 @@ class TwoLinkTrackingEnv(gym.Env):
 
     def _failure_reward(self) -> float:
         steps_left = self.max_steps - self._k + 1
-        return -self.scenario.reward.error_weight * FAILURE_ERROR * steps_left
+        return -self._w_e * FAILURE_ERROR * steps_left
 
     def _fail(self, reason: str, t: float, torque, saturated: bool):
         """End the episode without advancing the state; the observation is the last finite one."""
@@ -249,6 +247,13 @@ class TwoLinkTrackingEnv(gym.Env):
                 "disturbance": np.array(self.disturbance.scalar(t)), "saturated": saturated,
                 "failure": reason, "t": t}
         return self._obs.copy(), float(self._failure_reward()), True, False, info
+
+
+def check_reset_options(options: dict) -> None:
+    """reset() options may set q0 and dq0 only (both envs)."""
+    unknown = set(options) - {"q0", "dq0"}
+    if unknown:
+        raise ValueError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: q0, dq0")
 
 
 def _pair(value, name: str) -> tuple[float, float]:

@@ -18,12 +18,13 @@ from ..dynamics import ROTATION_LIMIT, _lumped, euler_step, rk4_step
 from ..references import reference_columns
 from ..scenarios import DEFAULT_SCENARIO, Scenario
 from .render import render_arm
-from .two_link_tracking import FAILURE_ERROR, OBS_DIM, setup_task, spaces_of_one_env
+from .two_link_tracking import (FAILURE_ERROR, NON_FINITE_ACTION, NON_FINITE_STATE, OBS_DIM, SPEED_LIMIT,
+                                check_reset_options, setup_task, spaces_of_one_env)
 
 # The kernels use numba's numpy error model: no ZeroDivisionError checks (det M > 0 is guaranteed by
 # ArmParams' validation), which makes the per-row step about 15% faster.
 ADVANCED, BAD_ACTION, BAD_STATE, SPEED, SKIPPED = 0, 1, 2, 3, 4  #: row status codes of a step
-FAILURE_NAMES = {BAD_ACTION: "non-finite action", BAD_STATE: "non-finite state", SPEED: "joint speed limit"}
+FAILURE_NAMES = {BAD_ACTION: NON_FINITE_ACTION, BAD_STATE: NON_FINITE_STATE, SPEED: SPEED_LIMIT}
 INFO_KEYS = ("tracking_error", "q", "dq", "torque", "disturbance", "saturated", "failure", "t")
 
 
@@ -179,9 +180,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
                 raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={N}")
             self._rngs = [seeding.np_random(int(s))[0] for s in seeds]
         if options:
-            unknown = set(options) - {"q0", "dq0"}
-            if unknown:
-                raise ValueError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: q0, dq0")
+            check_reset_options(options)
             for name in ("q0", "dq0"):
                 if name in options:
                     v = np.broadcast_to(np.asarray(options[name], np.float64), (N, 2)) \
