@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from smc_gym import evaluate as ev
+from smc_gym import metrics as m
 from smc_gym import plots
 from smc_gym.config_io import ConfigError
 from smc_gym.leaderboard import budget
@@ -110,14 +111,26 @@ def test_estimate_scales_with_rows_and_steps_and_concurrent_jobs():
     small, more_seeds, longer = _plan(10, 0.5), _plan(20, 0.5), _plan(10, 1.0)
     base = budget.BASE_BYTES
     one = budget.estimate_bytes(small) - base
-    # 10 more rows of 500 steps: STEP_ARRAYS (T, N, 2) float64 arrays more (the one trace row is unchanged)
-    assert budget.estimate_bytes(more_seeds) - budget.estimate_bytes(small) == budget.STEP_ARRAYS * 10 * 500 * 2 * 8
-    assert budget.estimate_bytes(longer) - base == 2 * one  # twice the steps: everything doubles
-    assert budget.STEP_ARRAYS >= 3  # at least E, TAU, A
+    # 10 more rows: 10 more streams and row states, whatever the horizon (the one trace row is unchanged)
+    per_row = m.CHUNK_STEPS * 2 * 8 * budget.STREAM_ARRAYS + budget.ROW_STATE_BYTES
+    assert budget.estimate_bytes(more_seeds) - budget.estimate_bytes(small) == 10 * per_row
+    # twice the steps: only the trace (kept twice, in the batch and in the parent) doubles
+    trace = budget._trace_bytes(small.jobs[0])
+    assert budget._trace_bytes(longer.jobs[0]) == 2 * trace
+    assert budget.estimate_bytes(longer) - budget.estimate_bytes(small) == 2 * trace
+    assert budget.STREAM_ARRAYS >= 3  # at least the buffers of e, tau, a
     two = _plan(10, 0.5, ("proposed", "pid"))  # two equal jobs: with 2 workers both working sets at once
-    trace = budget._trace_bytes(two.jobs[0])
     assert budget.estimate_bytes(two, jobs=1) - base == one + trace
     assert budget.estimate_bytes(two, jobs=2) - base == 2 * one
+
+
+def test_many_rows_of_a_long_horizon_fit_because_the_metrics_stream():
+    # 1,000 seeds x 100 s of case1: 1e5 steps per row, one trace row. Keeping (T, N, 2) arrays would be
+    # 3 x 1e8 samples x 16 B = 4.8 GB; the stream keeps CHUNK_STEPS per row
+    plan = _plan(1000, 100.0)
+    need = budget.estimate_bytes(plan) - budget.BASE_BYTES
+    assert need < 0.2e9
+    assert need > 1000 * m.CHUNK_STEPS * 3 * 16  # the streams are counted
 
 
 def test_horizon_1e5_with_1000_seeds_is_refused_in_one_line_before_any_work(tmp_path, capsys, monkeypatch):

@@ -93,13 +93,12 @@ def test_portable_command_drops_machine_folders(monkeypatch, tmp_path):
 
 # --- the metric registry: one entry adds a metric everywhere ------------------------------------------------------
 def test_one_registry_entry_adds_a_metric_everywhere(monkeypatch):
-    extra = m.Metric("peak_tau_Nm", "N m", "peak torque", "max |tau|", lambda b: np.max(np.abs(b.tau), axis=0),
-                     fmt="{:.1f}")
-    monkeypatch.setattr(m, "METRICS", (*m.METRICS, extra))
+    extra = m.Metric("peak_tau_Nm", "N m", "peak torque", "max |tau|", m.Peak(lambda c: np.abs(c.tau)), fmt="{:.1f}")
+    monkeypatch.setattr(m, "METRICS", (*[x for x in m.METRICS if x.column != "max_torque_Nm"], extra))
     e = np.zeros((4, 1, 2))
     tau = np.array([1.0, -7.0, 2.0, 0.0])[:, None, None] * np.ones((4, 1, 2))
     out = m.episode_metrics(e, tau, np.zeros_like(e), 0.001)
-    assert out["peak_tau_Nm"].tolist() == [[7.0, 7.0]]
+    assert out["peak_tau_Nm"].tolist() == [[7.0, 7.0]] and "max_torque_Nm" not in out
     res = result(ic=(0, 0))
     assert "peak_tau_Nm" in rp.results_columns() and "peak_tau_Nm" in summarize(res).mean
     plan = lp.Plan(lp.PlanRequest(), [], ["a"], [], [], {"s": 2}, "0" * 64)
@@ -177,7 +176,7 @@ def test_iqm_drops_a_quarter_at_each_end():
 def seeded(controller, train_seed, values, scenario="s"):
     r = result(controller, [*values, [99.0, 99.0]], ic=(0,) * len(values) + (-1,), scenario=scenario)
     r.train_seed = np.full(len(r.seeds), train_seed)
-    r.peak_torque = np.full((len(r.seeds), 2), 10.0 + train_seed)
+    r.metrics["max_torque_Nm"] = np.full((len(r.seeds), 2), 10.0 + train_seed)
     return r
 
 
@@ -239,7 +238,7 @@ def test_tuned_section_pairs_names_and_is_absent_without_tuned_policies():
     lines = rp.tuned_section(plan, rank(rs))
     text = "\n".join(lines)
     assert lines[0] == "## Tuned at equal effort" and "within its own starting config" in text
-    assert "| p | 3.0000 | nan |" in text and "| q | - | - | - | 2.0000 |" in text  # q has no default beside it
+    assert "| p | 3.0000 | 3.0 |" in text and "| q | - | - | - | 2.0000 |" in text  # q has no default beside it
     ranking = text.split("Ranking of the tuned controllers:")[1]
     assert ranking.index("p-tuned") < ranking.index("q-tuned") and "q2" not in ranking
     assert rp.tuned_section(plan, rank([result("p", [[3.0, 3.0]], ic=(0,))])) == []

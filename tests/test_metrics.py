@@ -105,3 +105,72 @@ def test_episode_metrics_rejects_bad_shapes():
         m.episode_metrics(np.zeros((5, 2)), np.zeros((5, 2)), np.zeros((5, 2)), 0.1)
     with pytest.raises(ValueError):
         m.episode_metrics(np.zeros((5, 1, 2)), np.zeros((5, 1, 2)), np.zeros((5, 1, 2)), 0.1, n_steps=np.array([6]))
+
+
+def _random_batch(T, N, seed=1):
+    rng = np.random.default_rng(seed)
+    return (rng.normal(0, 0.01, (T, N, 2)), rng.normal(0, 10, (T, N, 2)),
+            np.clip(rng.normal(0, 1, (T, N, 2)), -1, 1))
+
+
+def _direct(e, tau, a, dt, thr_deg):
+    """Every metric of one row from the (T, 2) array functions: the reference the stream must equal."""
+    return {"rmse_deg": m.rmse_deg(e), "aae_deg": m.aae_deg(e), "settling_time_s": m.settling_time(e, dt, np.radians(thr_deg)),
+            "max_err_2nd_half_deg": m.max_error_second_half_deg(e), "rmse_2nd_half_deg": m.rmse_second_half_deg(e),
+            "control_effort_N2m2s": m.control_effort(tau, dt), "chattering_Nm": m.chattering(tau),
+            "saturation_frac": m.saturation_fraction(a), "max_torque_Nm": np.abs(tau).max(axis=0)}
+
+
+def test_stream_equals_direct_definitions_across_chunks():
+    # T spans several chunks and ends mid-chunk; rows end early at chunk edges and inside chunks
+    C = m.CHUNK_STEPS
+    T = 3 * C + 17
+    e, tau, a = _random_batch(T, 6)
+    e[:, 2] *= 30.0  # joint errors above the settling band until late
+    n = np.array([T, 1, C, C + 1, 2 * C + 5, T - 1])
+    out = m.episode_metrics(e, tau, a, 0.01, n_steps=n, settle_threshold_deg=0.5)
+    assert set(out) == {x.column for x in m.METRICS}
+    for i, ni in enumerate(n):
+        ref = _direct(e[:ni, i], tau[:ni, i], a[:ni, i], 0.01, 0.5)
+        for col, v in ref.items():
+            np.testing.assert_allclose(out[col][i], v, rtol=1e-12, atol=0, err_msg=f"{col} row {i} n={ni}")
+
+
+def test_stream_marks_rows_ended_early_and_a_rerun_with_known_lengths_is_exact():
+    C = m.CHUNK_STEPS
+    T = 4 * C
+    e, tau, a = _random_batch(T, 4, seed=2)
+    # row 0 runs to T; row 1 ends inside the first chunk (its 2nd half there too); row 2 ends in chunk 3
+    # with its 2nd half starting in chunk 1 (not exact); row 3 ends at T - 1 (2nd half from T // 2 - 1)
+    ends = {1: 100, 2: 3 * C + 10, 3: T - 1}
+    s = m.MetricStream(4, T, 0.01)
+    for k in range(T):
+        s.push(e[k], tau[k], a[k], ended=np.array([k + 1 == ends.get(i) for i in range(4)]))
+    out = s.result()
+    assert s.n.tolist() == [T, 100, 3 * C + 10, T - 1]
+    assert s.exact.tolist() == [True, True, False, False]
+    for i in (0, 1):  # exact rows: every metric equals the direct definitions
+        ni = s.n[i]
+        for col, v in _direct(e[:ni, i], tau[:ni, i], a[:ni, i], 0.01, 0.5).items():
+            np.testing.assert_allclose(out[col][i], v, rtol=1e-12, err_msg=col)
+    for i in (2, 3):  # inexact rows: the episode-wide metrics are still right, the 2nd-half ones are not
+        ni = s.n[i]
+        ref = _direct(e[:ni, i], tau[:ni, i], a[:ni, i], 0.01, 0.5)
+        np.testing.assert_allclose(out["rmse_deg"][i], ref["rmse_deg"], rtol=1e-12)
+        np.testing.assert_allclose(out["chattering_Nm"][i], ref["chattering_Nm"], rtol=1e-12)
+        assert not np.allclose(out["rmse_2nd_half_deg"][i], ref["rmse_2nd_half_deg"], rtol=1e-9)
+    rerun = m.MetricStream(4, T, 0.01, n_steps=s.n)
+    rerun.push_block(e, tau, a)
+    fixed = rerun.result()
+    for i in (2, 3):
+        ni = s.n[i]
+        for col, v in _direct(e[:ni, i], tau[:ni, i], a[:ni, i], 0.01, 0.5).items():
+            np.testing.assert_allclose(fixed[col][i], v, rtol=1e-12, err_msg=col)
+
+
+def test_stream_refuses_steps_beyond_the_horizon():
+    s = m.MetricStream(1, 2, 0.1)
+    s.push(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)))
+    s.push(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="horizon"):
+        s.push(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)))

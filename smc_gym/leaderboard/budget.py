@@ -1,11 +1,13 @@
 """Memory budget of a plan: an estimate of the evaluator's peak memory, checked before any work.
 
-A batch (:func:`smc_gym.leaderboard.run.run_batch`) keeps, for its T steps and N rows, the tracking
-error, torque and action as (T, N, 2) float64 arrays, and :func:`smc_gym.metrics.episode_metrics` copies
-them once more for the reduction and makes temporaries of the same shape: :data:`STEP_ARRAYS` arrays of
-T x N x 2 x 8 bytes while the batch runs. Its R trace rows (first seed of each initial condition) keep
-q, e, tau (R, T, 2) and, for a policy with an adaptive state, v (R, T, 3, 2); the trace goes back to
-the parent and stays there until the outputs are written. The estimate is
+A batch (:func:`smc_gym.leaderboard.run.run_batch`) streams its metrics
+(:class:`smc_gym.metrics.MetricStream`): per row it holds the stream's buffers of e, tau and the action
+for :data:`~smc_gym.metrics.CHUNK_STEPS` steps and the temporaries of their reduction (:data:`STREAM_ARRAYS`
+arrays of CHUNK_STEPS x 2 x 8 bytes), plus the env's and the policy's per-row state
+(:data:`ROW_STATE_BYTES`), whatever the horizon. Its R trace rows (first seed of each initial condition)
+keep q, e, tau (R, T, 2) and, for a policy with an adaptive state, v (R, T, 3, 2), recorded and copied
+once when returned; the trace goes back to the parent and stays there until the outputs are written. The
+estimate is
 
     peak = BASE_BYTES + sum of the ``jobs`` largest batch working sets + sum of every job's trace
 
@@ -16,10 +18,11 @@ now (``MemAvailable`` of /proc/meminfo, else ``os.sysconf``; no limit where neit
 reduce (``--seeds``, ``--horizon``, the initial conditions, ``--jobs``); the evaluator exits 2 then.
 
 Measured (``/usr/bin/time -v python -m smc_gym.evaluate --scenarios initial-conditions --controllers
-proposed --seeds S --no-figures --quiet --out /tmp/hb``, peak RSS of the largest process, 10,000 steps):
-S = 50 (211 rows): 481 MB, estimate 702 MB; S = 200 (811 rows): 1189 MB, estimate 1470 MB; the same with
-``--horizon 0.01`` (the base): 172 MB, estimate 420 MB. Above the base, the estimate is within 10 % of
-the measured growth (283 vs 309 MB, 1051 vs 1017 MB); :data:`BASE_BYTES` is set for a run with trained
+proposed --seeds S --no-figures --quiet --out /tmp/hb``, peak RSS, 4,000 steps, 4 trace rows): S = 50
+(211 rows): 177 MiB, estimate above the base 17.9 MiB; S = 1000 (4,011 rows): 228 MiB, estimate above the
+base 77.3 MiB; the same with ``--horizon 0.01`` (the base): 169 MiB. From 211 to 4,011 rows the peak grew
+51 MiB (14 KB per row; the estimate counts 16.4 KB per row). Keeping (T, N, 2) arrays, as the evaluator
+did before it streamed, S = 200 (811 rows) took 1189 MB. :data:`BASE_BYTES` is set for a run with trained
 agents (importing torch and SB3 with the envs: 297 MB). Forked local workers share the base with the
 parent; a Ray worker has its own, not counted.
 """
@@ -29,15 +32,18 @@ import os
 from pathlib import Path
 
 from ..config_io import ConfigError
+from ..metrics import CHUNK_STEPS
 
-__all__ = ["AVAILABLE_FRACTION", "BASE_BYTES", "ENV_VAR", "STEP_ARRAYS", "check", "estimate_bytes", "limit_bytes"]
+__all__ = ["AVAILABLE_FRACTION", "BASE_BYTES", "ENV_VAR", "ROW_STATE_BYTES", "STREAM_ARRAYS", "check", "estimate_bytes",
+           "limit_bytes"]
 
 ENV_VAR = "SMC_GYM_MEMORY_LIMIT"
 AVAILABLE_FRACTION = 0.8  #: share of the available memory a run may take by default
 BASE_BYTES = 400 * 2**20  #: interpreter, numpy, numba, torch and the envs, per run (parent and workers) [B]
-STEP_ARRAYS = 8  #: (T, N, 2) float64 arrays alive per batch: E, TAU, A, their copies, temporaries
+STREAM_ARRAYS = 6  #: (CHUNK_STEPS, N, 2) float64 arrays per batch: the buffers of e, tau, a and temporaries
+ROW_STATE_BYTES = 4096  #: [B] per row: the env's state, reference, plant and effects, the policy's state
 _SAMPLE = 2 * 8  #: bytes of one (2,) float64 sample
-_TRACE_ARRAYS = 4  #: q recorded, then q, e, tau copied per trace row (R, T, 2)
+_TRACE_ARRAYS = 6  #: q, e, tau recorded and copied per trace row (R, T, 2)
 _V_ARRAYS = 2 * 3  #: v recorded and copied, (R, T, 3, 2)
 
 
@@ -52,8 +58,9 @@ def _trace_bytes(job) -> int:
 
 
 def _batch_bytes(job) -> int:
-    """[B] what a batch holds while it runs: the per-step arrays of every row and its trace."""
-    return _steps(job) * len(job.seeds) * _SAMPLE * STEP_ARRAYS + _trace_bytes(job)
+    """[B] what a batch holds while it runs: every row's stream and state, and its trace."""
+    per_row = min(CHUNK_STEPS, _steps(job)) * _SAMPLE * STREAM_ARRAYS + ROW_STATE_BYTES
+    return len(job.seeds) * per_row + _trace_bytes(job)
 
 
 def estimate_bytes(plan, jobs: int = 1) -> int:

@@ -1,11 +1,11 @@
 """Running the plan: one batch per job on the native vector env, reduced to per-row metrics.
 
 :func:`run_batch` drives the policy's batched ``predict`` on the job's vector env to the horizon. After
-every step it records ``info["tracking_error"]`` (the true error), ``info["torque"]`` and the action, and
-reduces them with :func:`smc_gym.metrics.episode_metrics`; a row that terminates (failure) is reduced
-over its own steps. The time series of the job's trace rows (first seed of each initial condition) and
-the policy's state, when it is an ndarray of shape (n_envs, 3, 2) (an adaptive estimate), are kept for
-the figures.
+every step it feeds ``info["tracking_error"]`` (the true error), ``info["torque"]`` and the action to a
+:class:`smc_gym.metrics.MetricStream`, which reduces them as they come (O(N) memory, whatever the
+horizon); a row that terminates (failure) is reduced over its own steps. The time series of the job's
+trace rows (first seed of each initial condition) and the policy's state, when it is an ndarray of shape
+(n_envs, 3, 2) (an adaptive estimate), are kept for the figures.
 
 :func:`run_all` runs every job of a plan through :func:`smc_gym.parallel.run_tasks` (local worker
 processes that fail fast when one dies, or Ray: a :class:`~smc_gym.leaderboard.plan.Job` pickles, and the
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..metrics import episode_metrics
+from ..metrics import MetricStream
 from .plan import Job, Plan
 
 __all__ = ["RunResult", "merge_seeds", "run_all", "run_batch", "run_job"]
@@ -49,7 +49,6 @@ class RunResult:
     trace: dict  #: t (T,), q, e, tau (R, T, 2), q_init, e_init (R, 2), v (R, T, 3, 2) or None, n_steps (R,)
     seconds: float = 0.0
     train_seed: np.ndarray | None = None  #: (N,) training seed of each row; None for a fixed controller
-    peak_torque: np.ndarray | None = None  #: (N, 2) [N m] max |tau| over each row's episode steps
 
     @property
     def leaderboard_rows(self) -> np.ndarray:
@@ -61,47 +60,54 @@ class RunResult:
 
 
 class _Recorder:
-    """The per-step arrays of a batch (T steps, N rows, R trace rows)."""
+    """A batch's metrics, streamed (:class:`smc_gym.metrics.MetricStream`), and the time series of its R
+    trace rows (T steps, N rows)."""
 
-    def __init__(self, T: int, N: int, R: np.ndarray):
+    def __init__(self, T: int, N: int, R: np.ndarray, dt: float, threshold_deg: float, n_steps=None):
         self.R = R
-        self.E, self.TAU, self.A = (np.empty((T, N, 2)) for _ in range(3))
+        self.metrics = MetricStream(N, T, dt, threshold_deg, n_steps)
+        self.E, self.TAU = (np.zeros((T, len(R), 2)) for _ in range(2))
         self.Q = np.empty((T, len(R), 2))
         self.V = None
-        self.n_steps = np.full(N, T)
         self.failure = [""] * N
+        self.terminated = np.zeros(N, bool)
         self.active = np.ones(N, bool)
 
     def record(self, k: int, action, state, info, terminated) -> None:
         # a row on its autoreset step has no step info (NEXT_STEP, as SyncVectorEnv): zeros, never reduced
-        # (the row's n_steps ended with its episode); when every row is there, the keys are absent
-        self.E[k], self.TAU[k], self.A[k] = info.get("tracking_error", 0.0), info.get("torque", 0.0), action
-        self.Q[k] = np.asarray(info.get("q", np.zeros_like(self.E[k])))[self.R]
-        if isinstance(state, np.ndarray) and state.shape == (self.E.shape[1], 3, 2):
+        # (the row's episode ended with the step before); when every row is there, the keys are absent
+        e, tau = info.get("tracking_error", 0.0), info.get("torque", 0.0)
+        ended = terminated & self.active
+        self.metrics.push(e, tau, action, ended)
+        N = len(self.failure)
+        self.E[k], self.TAU[k] = np.broadcast_to(e, (N, 2))[self.R], np.broadcast_to(tau, (N, 2))[self.R]
+        self.Q[k] = np.asarray(info.get("q", np.zeros((N, 2))))[self.R]
+        if isinstance(state, np.ndarray) and state.shape == (N, 3, 2):
             if self.V is None and k == 0:
                 self.V = np.zeros((self.E.shape[0], len(self.R), 3, 2))
             if self.V is not None:
                 self.V[k] = state[self.R]
-        ended = terminated & self.active
         for i in np.flatnonzero(ended):
-            self.n_steps[i] = k + 1
             self.failure[i] = str(info["failure"][i])
+        self.terminated |= ended
         self.active &= ~ended
 
 
-def run_batch(job: Job) -> RunResult:
-    """Run one job to the horizon and reduce it to metrics (see the module docstring)."""
+def _episode(job: Job, T: int | None = None, n_steps=None):
+    """Build the job's env and policy, run every row for ``T`` steps (default: the horizon) and return
+    (env, recorder, q_init, e_init). With ``n_steps`` the rows' episode lengths are known (the rerun of
+    :func:`run_batch`)."""
     from ..envs import OBS_QD
 
-    t_start = time.perf_counter()
     _, env, policy = job.build()
     if "torch" in sys.modules:  # one thread in every worker (a Ray worker imports torch in build())
         sys.modules["torch"].set_num_threads(1)
-    N, T, R = len(job.seeds), int(env.max_steps), job.trace_rows
+    N, R = len(job.seeds), job.trace_rows
+    T = int(env.max_steps) if T is None else T
     obs, info = env.reset(seed=[int(s) for s in job.seeds], options={"q0": job.q0, "dq0": job.dq0})
     q_init = np.asarray(info["q"])[R].copy()
     e_init = q_init - obs[R][:, OBS_QD]
-    rec = _Recorder(T, N, R)
+    rec = _Recorder(T, N, R, env.dt, job.settle_threshold_deg, n_steps)
     state, start = None, np.ones(N, bool)
     for k in range(T):
         action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
@@ -109,17 +115,38 @@ def run_batch(job: Job) -> RunResult:
         rec.record(k, action, state, info, terminated)
         start = terminated | truncated
     env.close()
-    in_episode = np.arange(T)[:, None] < rec.n_steps[None, :]  # (T, N): steps of each row's own episode
-    peak = np.where(in_episode[..., None], np.abs(rec.TAU), 0.0).max(axis=0)
-    metrics = episode_metrics(rec.E, rec.TAU, rec.A, env.dt, rec.n_steps, job.settle_threshold_deg)
+    return env, rec, q_init, e_init
+
+
+def run_batch(job: Job) -> RunResult:
+    """Run one job to the horizon and reduce it to metrics (see the module docstring). Metrics stream
+    (O(N) memory besides the trace rows); the second-half metrics of a row that terminated early need
+    its samples from n // 2 on, so when :class:`~smc_gym.metrics.MetricStream` marks such a row inexact,
+    the batch is run once more, as far as the last such row's end, with every row's length known, and
+    those rows' metrics are taken from that run (a deterministic rerun: its lengths must agree)."""
+    t_start = time.perf_counter()
+    env, rec, q_init, e_init = _episode(job)
+    T = int(env.max_steps)
+    N, R = len(job.seeds), job.trace_rows
+    metrics = rec.metrics.result()
+    n_steps = rec.metrics.n.copy()
+    redo = np.flatnonzero(~rec.metrics.exact)
+    if len(redo):
+        T2 = int(n_steps[redo].max())
+        _, again, _, _ = _episode(job, T2, np.minimum(n_steps, T2))
+        if not np.array_equal(again.terminated[redo], rec.terminated[redo]):
+            raise RuntimeError(f"{job.scenario_name}/{job.controller}: a rerun of the batch terminated other rows "
+                               "(the policy or the env is not deterministic)")
+        for col, v in again.metrics.result().items():
+            metrics[col][redo] = v[redo]
     trace = {"t": (np.arange(T) + 1) * env.dt, "q": rec.Q.transpose(1, 0, 2).copy(),
-             "e": rec.E[:, R].transpose(1, 0, 2).copy(), "tau": rec.TAU[:, R].transpose(1, 0, 2).copy(),
+             "e": rec.E.transpose(1, 0, 2).copy(), "tau": rec.TAU.transpose(1, 0, 2).copy(),
              "q_init": q_init, "e_init": e_init, "v": None if rec.V is None else rec.V.transpose(1, 0, 2, 3).copy(),
-             "n_steps": rec.n_steps[R].copy()}
+             "n_steps": n_steps[R].copy()}
     return RunResult(job.scenario_name, job.controller, float(env.dt), T, job.seeds.copy(), job.ic.copy(),
-                     job.q0.copy(), job.sweep_e0.copy(), metrics, rec.n_steps, rec.failure, R.copy(), trace,
+                     job.q0.copy(), job.sweep_e0.copy(), metrics, n_steps, rec.failure, R.copy(), trace,
                      time.perf_counter() - t_start,
-                     None if job.train_seed is None else np.full(N, int(job.train_seed)), peak)
+                     None if job.train_seed is None else np.full(N, int(job.train_seed)))
 
 
 def run_job(job: Job) -> RunResult:
@@ -160,7 +187,7 @@ def _cat(parts: list, name: str):
 def _rows(res: RunResult, k: np.ndarray) -> RunResult:
     """A copy of ``res`` holding only rows ``k`` (its trace untouched)."""
     fields = {f: None if getattr(res, f) is None else getattr(res, f)[k]
-              for f in ("seeds", "ic", "q0", "sweep_e0", "n_steps", "train_seed", "peak_torque")}
+              for f in ("seeds", "ic", "q0", "sweep_e0", "n_steps", "train_seed")}
     return dataclasses.replace(res, metrics={c: v[k] for c, v in res.metrics.items()},
                                failure=[res.failure[int(i)] for i in k], **fields)
 
@@ -187,6 +214,5 @@ def merge_seeds(results: list[RunResult], default_seeds: dict) -> list[RunResult
                              _cat(sliced, "q0"), _cat(sliced, "sweep_e0"),
                              {c: np.concatenate([p.metrics[c] for p in sliced]) for c in default.metrics},
                              _cat(sliced, "n_steps"), [f for p in sliced for f in p.failure], default.trace_rows + offset,
-                             default.trace, sum(p.seconds for p in parts), _cat(sliced, "train_seed"),
-                             _cat(sliced, "peak_torque")))
+                             default.trace, sum(p.seconds for p in parts), _cat(sliced, "train_seed")))
     return out

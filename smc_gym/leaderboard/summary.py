@@ -107,7 +107,7 @@ def summarize(res, rows: np.ndarray | None = None) -> Summary:
     with np.errstate(invalid="ignore"):  # inf scores: nan spread
         score_std = float(_std(score_rows[:, None])[0])
     score, extra = float(score_rows.mean()), {}
-    peak = getattr(res, "peak_torque", None)
+    peak = res.metrics.get("max_torque_Nm")
     if peak is not None and len(rows):
         extra["peak_torque"] = float(np.max(peak[rows]))
     train = getattr(res, "train_seed", None)
