@@ -38,6 +38,7 @@ import argparse
 import os
 import sys
 import time
+from types import SimpleNamespace
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -173,11 +174,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         out = _output_set(args)  # DIR checked before any work
-        plan = build_plan(_request(args), notice=lambda m: print(m, file=sys.stderr))
-        budget.check(plan, args.jobs or min(2, os.cpu_count() or 1))  # memory estimate vs limit, before any run
+        n_jobs = args.jobs or min(2, os.cpu_count() or 1)
+        plan = build_plan(_request(args), notice=lambda m: print(m, file=sys.stderr),
+                          precheck=lambda jobs: budget.check(SimpleNamespace(jobs=jobs), n_jobs))  # before building
+        budget.check(plan, n_jobs)  # memory estimate vs limit, before any run
     except (EvalError, ConfigError, OutputError) as exc:
         return _fail(exc)
-    n_jobs = args.jobs or min(2, os.cpu_count() or 1)
     try:
         with out:
             try:

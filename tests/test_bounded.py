@@ -177,3 +177,20 @@ def test_default_limit_is_a_fraction_of_available_memory(monkeypatch):
     assert budget.limit_bytes() == int(10_000 * budget.AVAILABLE_FRACTION)
     monkeypatch.setattr(budget, "_available_bytes", lambda: None)
     assert budget.limit_bytes() is None
+
+
+def test_a_study_too_large_to_build_is_refused_before_any_env_is_built(tmp_path, capsys, monkeypatch):
+    from smc_gym.leaderboard import plan as lp
+
+    built = []
+    make_env = lp.make_env
+    monkeypatch.setattr(lp, "make_env", lambda *a, **k: built.append(a) or make_env(*a, **k))
+    monkeypatch.setenv(budget.ENV_VAR, str(budget.BASE_BYTES + 1))  # no room for any batch
+    rc = ev.main(["--scenarios", "case1", "--controllers", "proposed,pid", "--seeds", "5", "--quiet",
+                  "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and budget.ENV_VAR in err[0]
+    assert built == []
+    monkeypatch.setenv(budget.ENV_VAR, str(10**12))  # the same study with room: envs are built
+    lp.build_plan(PlanRequest(("case1",), ("proposed",), 1, 0, 0.01), notice=lambda m: None)
+    assert built

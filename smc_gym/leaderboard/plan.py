@@ -312,8 +312,11 @@ def _build_all(name: str, scenarios: list, rows: dict, make_policy, seeds: Seque
     return {(sc.name, k): (sc, *_build(name, sc, len(rows[sc.name][0]), make_policy, k)) for k in seeds for sc in scenarios}
 
 
-def build_plan(req: PlanRequest, notice: Callable[[str], Any] = print) -> Plan:
-    """Validate everything and build every env and policy once; raises EvalError / ConfigError."""
+def build_plan(req: PlanRequest, notice: Callable[[str], Any] = print,
+               precheck: Callable[[list[Job]], Any] | None = None) -> Plan:
+    """Validate everything and build every env and policy once; raises EvalError / ConfigError.
+    ``precheck`` sees one job per (scenario, policy name) before anything is built (the memory budget
+    refuses a study there that could not even be built); the caller checks the full plan after."""
     _check_request(req)
     scenarios = _load_scenarios(req)
     names_fn, make_policy, unavailable = policy_api()
@@ -321,6 +324,8 @@ def build_plan(req: PlanRequest, notice: Callable[[str], Any] = print) -> Plan:
     wanted = _wanted(req, known)
     seeds = {sc.name: seeds_for(sc, req.seeds) for sc in scenarios}
     rows = {sc.name: batch_rows(sc, seeds[sc.name], req.seed_base) for sc in scenarios}
+    if precheck is not None:
+        precheck([Job(sc.to_dict(), name, *rows[sc.name], req.settle_threshold_deg) for name in wanted for sc in scenarios])
     _BUILT.clear()
     jobs, skipped, runnable, bounds, descriptions, train_seeds, all_seeds = [], [], [], {}, {}, {}, {}
     for name in wanted:
