@@ -135,6 +135,14 @@ def test_bad_input_exits_2_with_one_line(short, tmp_path, capsys, change, needle
     assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err
 
 
+def test_a_study_db_that_is_not_sqlite_is_one_line(short, tmp_path, capsys):
+    (tmp_path / "study.db").write_text("not a database")
+    assert _run(short, tmp_path, trials=1) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "study.db" in err and "Traceback" not in err
+    assert (tmp_path / "study.db").read_text() == "not a database"
+
+
 def test_changed_budget_on_resume_is_bad_input(short, tmp_path, capsys):
     assert _run(short, tmp_path, trials=1) == 0
     assert _run(short, tmp_path, "--max-peak-torque", "50", trials=1) == 2

@@ -175,12 +175,34 @@ def _seeds(sc: Scenario, settings: TuneSettings) -> list[int]:
     return list(range(int(n)))
 
 
+def _storage(path: Path):
+    """Optuna's SQLite storage of ``path`` in write-ahead-log mode with ``synchronous=NORMAL``: a commit
+    appends to the log instead of syncing the database file, which makes the many small writes of a
+    study (every suggest, attribute and tell) several times cheaper. A killed run keeps every committed
+    trial (the log is replayed on the next open); only a power loss may drop the last commits."""
+    import sqlite3
+
+    import optuna
+    from sqlalchemy import event
+
+    try:
+        with sqlite3.connect(path) as con:
+            con.execute("PRAGMA journal_mode=WAL")  # persistent: a property of the database file
+        con.close()
+    except sqlite3.Error as exc:
+        raise TuneError(f"{path}: not a usable SQLite study ({exc})") from None
+    storage = optuna.storages.RDBStorage(f"sqlite:///{path}")
+    event.listen(storage.engine, "connect", lambda dbapi, _record: dbapi.execute("PRAGMA synchronous=NORMAL"))
+    storage.engine.dispose()  # connections opened while creating the tables: reopened with the pragma
+    return storage
+
+
 def open_study(settings: TuneSettings, n_existing: int | None = None):
     """The study in ``settings.out`` (created if absent) with the seeded, constrained TPE sampler."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = f"sqlite:///{Path(settings.out).resolve() / 'study.db'}"
+    storage = _storage(Path(settings.out).resolve() / "study.db")
     study = optuna.create_study(storage=storage, study_name=study_name(settings.controller, settings.scenarios),
                                 direction="minimize", load_if_exists=True)
     n = len(study.trials) if n_existing is None else n_existing
