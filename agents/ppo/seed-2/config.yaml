@@ -1,0 +1,44 @@
+# resolved config of agent 'ppo'; load with smc_gym.rl.load_agent_config
+algo: ppo
+residual: null
+beta: 0.2
+include_base_action: true
+observation: full
+scenario: case1
+train_horizon: 1.0
+action_repeat: 10
+train_time_shifts: 8
+n_timesteps: 20000000
+n_envs: 8
+seed: 2
+normalize: true
+normalize_reward: true
+reward_clip: 1000.0
+clip_obs: 10.0
+eval_freq: 200000
+eval_scenarios:
+- case1
+eval_horizon: null
+best_by: first
+policy: MlpPolicy
+policy_kwargs:
+  net_arch:
+  - 64
+  - 64
+  activation_fn: tanh
+  log_std_init: -1.0
+  ortho_init: null
+hyperparams:
+  learning_rate: 0.0003
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.9
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  target_kl: null
+description: 'PPO from scratch on case1; a = clip(beta a_rl): torques up to beta *
+  tau_max = 200 N m'
