@@ -1,24 +1,78 @@
 """What both envs decide at each reset, row by row: reset options, the episode's plant and effects,
 and the domain randomization draws. One function each, so that a row of the vector env and a single
-env with the same seed and options run the same episode."""
+env with the same seed and options run the same episode.
+
+Reset options (``reset(options={...})``, for that reset only; an autoreset uses the scenario's values).
+Shapes are the single env's; the vector env takes the same shape (every row) or one more leading axis
+of N (one value per row: q0, dq0, p (N, 2) / (N, 5), the others (N,)):
+
+=================  =====  ==========================================================  ==================
+key                shape  what it sets for the episode                                allowed
+=================  =====  ==========================================================  ==================
+q0                 (2,)   initial joint angles [rad]                                  scenario's q0 range
+dq0                (2,)   initial joint rates [rad/s]                                 below max_joint_speed
+p                  (5,)   the plant's p1..p5 [kg m^2 (p1-p3), kg m (p4, p5)]           a valid ArmParams
+disturbance_scale  ()     tau_d(t) -> v tau_d(t) [-]                                  [0, 1000]
+noise_scale        ()     the noise sigmas sigma_q [rad], sigma_dq [rad/s] x v [-]     [0, 1000]
+friction_scale     ()     viscous [N m s/rad] and Coulomb [N m] friction x v [-]       [0, 1000]
+delay_steps        ()     actuator delay k [steps] (at dt = 1 ms: k ms)               integers 0..1000
+=================  =====  ==========================================================  ==================
+
+p and delay_steps replace what the scenario and its ``randomize:`` section give; the scales multiply
+the scenario's value, before a randomized factor of the same effect. The nominal model handed to
+controllers never changes. noise_scale needs a scenario with noise, friction_scale one with friction
+(a scale of 0 switches the effect off for the episode, exactly). The randomized factors are drawn
+whatever the options, so the generator's stream does not depend on them. The reset's info reports each
+effect option given (p and the four below it) under its key, with the value applied.
+"""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..dynamics import ArmParams, _lumped
-from ..scenarios import RANGES, Scenario, _params
+from ..scenarios import MAX_DELAY, RANGES, Scenario, _params
 
-RESET_OPTIONS = ("q0", "dq0", "p")  #: keys reset(options=...) accepts; each applies to that reset only
+#: keys reset(options=...) accepts; each applies to that reset only
+RESET_OPTIONS = ("q0", "dq0", "p", "disturbance_scale", "noise_scale", "friction_scale", "delay_steps")
 _WIDTH = {"q0": 2, "dq0": 2, "p": 5}
+#: (lowest, highest) of the scalar options; delay_steps: integers [steps], the scales [-]
+OPTION_RANGES = {"disturbance_scale": (0.0, 1e3), "noise_scale": (0.0, 1e3), "friction_scale": (0.0, 1e3),
+                 "delay_steps": (0, MAX_DELAY)}
+#: the effect options (reported in the reset's info)
+EFFECT_OPTIONS = ("p", *OPTION_RANGES)
+
+
+def _brief(value) -> str:
+    """A one-line, short repr of an option value for an error message."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _scalar_option(name: str, arr: np.ndarray, scenario: Scenario, n: int | None, value) -> np.ndarray:
+    """A checked scalar option: shape () (single env), () or (n,) (vector env), within OPTION_RANGES."""
+    lo, hi = OPTION_RANGES[name]
+    shapes = "()" if n is None else f"() or ({n},)"
+    integer = name == "delay_steps"
+    if (arr.shape not in ([()] if n is None else [(), (n,)]) or not np.all(np.isfinite(arr))
+            or not np.all((lo <= arr) & (arr <= hi)) or (integer and not np.all(arr == np.floor(arr)))):
+        kind = "integers" if integer else "finite numbers"
+        raise ValueError(f"reset option {name}={_brief(value)}: expected {kind} in [{lo:g}, {hi:g}] of shape {shapes}")
+    if name == "noise_scale" and not scenario.noise.enabled:
+        raise ValueError("reset option noise_scale: scales the measurement noise, but the scenario has none (sigma 0)")
+    if name == "friction_scale" and not scenario.friction.enabled:
+        raise ValueError("reset option friction_scale: scales the joint friction, but the scenario has none (all 0)")
+    if n is not None:
+        arr = np.broadcast_to(arr, (n,)).copy()
+    return arr.astype(np.int64) if integer else arr
 
 
 def parse_reset_options(options: dict | None, scenario: Scenario, n: int | None) -> dict[str, np.ndarray]:
-    """Checked reset options as float arrays: shape (2,) / (5,) for the single env (``n`` None),
-    (n, 2) / (n, 5) for the vector env (a (2,) or (5,) value is repeated for every row). q0 within
-    the scenario's q0 range, |dq0| below max_joint_speed, p a valid plant (ArmParams) per row."""
+    """Checked reset options (module docstring) as arrays: the single env's shapes for ``n`` None, with a
+    leading axis of n rows for the vector env (a value of the single env's shape is repeated for every
+    row). Bad input is a ValueError of one line naming the key, the shape and the allowed range."""
     if not options:
         return {}
     unknown = set(options) - set(RESET_OPTIONS)
@@ -26,15 +80,18 @@ def parse_reset_options(options: dict | None, scenario: Scenario, n: int | None)
         raise ValueError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(RESET_OPTIONS)}")
     out = {}
     for name, value in options.items():
-        w = _WIDTH[name]
-        shapes = [(w,)] if n is None else [(w,), (n, w)]
         try:
             arr = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
             arr = np.empty(0)
+        if name in OPTION_RANGES:
+            out[name] = _scalar_option(name, arr, scenario, n, value)
+            continue
+        w = _WIDTH[name]
+        shapes = [(w,)] if n is None else [(w,), (n, w)]
         if arr.shape not in shapes or not np.all(np.isfinite(arr)):
             allowed = " or ".join(str(s) for s in shapes)
-            raise ValueError(f"reset option {name}={value!r}: expected finite values of shape {allowed}")
+            raise ValueError(f"reset option {name}={_brief(value)}: expected finite values of shape {allowed}")
         lo, hi = RANGES["q0"]
         if name == "q0" and not np.all((lo <= arr) & (arr <= hi)):
             raise ValueError(f"reset option q0: allowed values in [{lo:g}, {hi:g}] rad")
@@ -50,58 +107,88 @@ def parse_reset_options(options: dict | None, scenario: Scenario, n: int | None)
     return out
 
 
+def row_options(opts: dict[str, np.ndarray], i: int) -> dict:
+    """Row i's effect options of the vector env's parsed ``opts`` (the single env's shapes)."""
+    return {k: opts[k][i] for k in EFFECT_OPTIONS if k in opts}
+
+
 @dataclass
 class Episode:
     """One episode's plant and effects (one row of the vector env)."""
 
     p: np.ndarray  #: (5,) plant p1..p5
     c: tuple  #: the integrator's constants (p1, p2, p3, p4 g, p5 g)
+    sigma: np.ndarray  #: (4,) noise sigmas of q1, q2 [rad] and dq1, dq2 [rad/s] (zeros: no noise)
     dist_gain: float = 1.0  #: tau_d(t) -> dist_gain tau_d(dist_time t)
     dist_time: float = 1.0
-    noise_gain: float = 1.0  #: sigmas times this
     friction: tuple | None = None  #: (b1, b2, f1, f2) [N m s/rad, N m], None: no friction
     delay: int = 0  #: [steps]
     randomized: dict | None = None  #: what was drawn (reset info["randomized"]); None: no randomization
+    applied: dict = field(default_factory=dict)  #: the effect options applied (reset info), by key
 
 
-def draw_episode(scenario: Scenario, rng: np.random.Generator, p: np.ndarray | None = None) -> Episode:
+def draw_episode(scenario: Scenario, rng: np.random.Generator, row: dict | None = None) -> Episode:
     """The coming episode's plant and effects: the scenario's, with the ``randomize:`` draws (in
-    RandomizeConfig's order) from ``rng``; ``p`` (a reset option) replaces the plant (the plant's
-    factors are still drawn, so the generator's stream does not depend on the option)."""
-    sc, r = scenario, scenario.randomize
+    RandomizeConfig's order) from ``rng`` and the effect options ``row`` of this row (module docstring;
+    p and delay_steps replace, the scales multiply the scenario's value before the randomized factor).
+    The randomized factors are drawn whatever the options, so the generator's stream does not depend
+    on them."""
+    sc, r, row = scenario, scenario.randomize, row or {}
     base = _params(sc.arm)
     fr = sc.friction
-    ep = Episode(p=base.as_array(), c=_lumped(base), delay=sc.delay_steps,
-                 friction=(*fr.viscous, *fr.coulomb) if fr.enabled else None)
+    friction = (*fr.viscous, *fr.coulomb) if fr.enabled else None
+    if friction is not None and "friction_scale" in row:
+        v = float(row["friction_scale"])
+        friction = tuple(x * v for x in friction)
+    sigma = sc.noise.scale()
+    if "noise_scale" in row:
+        sigma = sigma * float(row["noise_scale"])
+    ep = Episode(p=base.as_array(), c=_lumped(base), sigma=sigma, delay=sc.delay_steps, friction=friction)
     drawn: dict = {}
     if r.plant is not None:
-        k = 5 if r.plant.per_parameter else 1
-        for _ in range(100):  # per-parameter factors: redraw the rare singular plant (range checked)
-            s = np.array([r.plant.sample(rng) for _ in range(k)])
-            p_new = s * ep.p
-            if p_new[0] * p_new[1] > p_new[2] ** 2:
-                break
-        drawn["plant"] = s if r.plant.per_parameter else float(s[0])
-        ep.p = p_new
+        drawn["plant"], ep.p = _draw_plant(r.plant, rng, ep.p)
     if r.disturbance_amplitude is not None:
         ep.dist_gain = drawn["disturbance_amplitude"] = r.disturbance_amplitude.sample(rng)
     if r.disturbance_frequency is not None:
         ep.dist_time = drawn["disturbance_frequency"] = r.disturbance_frequency.sample(rng)
     if r.noise is not None:
-        ep.noise_gain = drawn["noise"] = r.noise.sample(rng)
+        drawn["noise"] = s_noise = r.noise.sample(rng)
+        ep.sigma = ep.sigma * s_noise
     if r.friction is not None:
         s = drawn["friction"] = r.friction.sample(rng)
         ep.friction = tuple(s * v for v in ep.friction)
     if r.delay_steps is not None:
         ep.delay = drawn["delay_steps"] = math.floor(r.delay_steps.sample(rng) + 0.5)
-    if p is not None:
-        ep.p = np.array(p, dtype=np.float64)
-    if r.plant is not None or p is not None:
+    if "p" in row:
+        ep.p = np.array(row["p"], dtype=np.float64)
+    if r.plant is not None or "p" in row:
         ep.c = _lumped(ArmParams(*ep.p.tolist(), g=base.g))
+    if "disturbance_scale" in row:
+        ep.dist_gain = ep.dist_gain * float(row["disturbance_scale"])
+    if "delay_steps" in row:
+        ep.delay = int(row["delay_steps"])
     if r.enabled:
         drawn["p"] = ep.p.copy()
         ep.randomized = drawn
+    ep.applied = {k: (ep.p.copy() if k == "p" else _plain(v)) for k, v in row.items()}
     return ep
+
+
+def _draw_plant(dist, rng: np.random.Generator, p: np.ndarray):
+    """(the factor(s) drawn, the plant s x p) of a ``randomize.plant`` distribution."""
+    k = 5 if dist.per_parameter else 1
+    for _ in range(100):  # per-parameter factors: redraw the rare singular plant (range checked)
+        s = np.array([dist.sample(rng) for _ in range(k)])
+        p_new = s * p
+        if p_new[0] * p_new[1] > p_new[2] ** 2:
+            break
+    return (s if dist.per_parameter else float(s[0])), p_new
+
+
+def _plain(v):
+    """A scalar option value as a Python int or float (as info reports it)."""
+    x = np.asarray(v).item()
+    return int(x) if isinstance(x, (int, np.integer)) else float(x)
 
 
 def max_delay(scenario: Scenario) -> int:

@@ -13,7 +13,7 @@ from ..disturbances import NOISE_BLOCK, make_disturbance
 from ..dynamics import EXACT, ArmParams, TwoLinkArm, _scheme, euler_step
 from ..references import make_reference
 from ..scenarios import DEFAULT_SCENARIO, Scenario, load_scenario
-from .episode import draw_episode, max_delay, parse_reset_options
+from .episode import EFFECT_OPTIONS, draw_episode, max_delay, parse_reset_options
 from .render import render_arm
 
 OBS_Q = slice(0, 2)  #: measured joint angles q [rad]
@@ -123,11 +123,24 @@ class TwoLinkTrackingEnv(gym.Env):
     ## Starting State
 
     q = ``q0`` (case1: [0.2, 0.8] rad), dq = ``dq0`` ([0, 0] rad/s), t = 0, the scenario's plant
-    (with its ``randomize:`` draws, if any), unless ``reset(options={"q0": [...], "dq0": [...],
-    "p": [p1, ..., p5]})`` says otherwise for this one episode (``p`` sets the plant; the nominal
-    model handed to controllers does not change). The reset's info has ``q``, ``dq``, ``t``, and
-    ``randomized`` (what was drawn, see :class:`~smc_gym.scenarios.RandomizeConfig`) when the
-    scenario randomizes.
+    and effects (with its ``randomize:`` draws, if any), unless ``reset(options=...)`` says otherwise
+    for this one episode (the nominal model handed to controllers never changes):
+
+    | option              | shape | for this episode                                        | allowed          |
+    |---------------------|-------|---------------------------------------------------------|------------------|
+    | ``q0``, ``dq0``     | (2,)  | initial angles [rad], rates [rad/s]                     | q0 range, below max_joint_speed |
+    | ``p``               | (5,)  | the plant's p1..p5 [kg m^2 (p1-p3), kg m (p4, p5)]       | a valid plant    |
+    | ``disturbance_scale`` | ()  | tau_d(t) -> v tau_d(t) [-]                              | [0, 1000]        |
+    | ``noise_scale``     | ()    | noise sigmas x v [-] (a scenario with noise)            | [0, 1000]        |
+    | ``friction_scale``  | ()    | viscous and Coulomb friction x v [-] (with friction)    | [0, 1000]        |
+    | ``delay_steps``     | ()    | actuator delay k [steps]                                | integers 0..1000 |
+
+    ``p`` and ``delay_steps`` replace the scenario's (and randomized) value, the scales multiply the
+    scenario's value (before a randomized factor); details in :mod:`smc_gym.envs.episode`. A bad
+    option is a ValueError of one line naming the key, the shape and the allowed range. The reset's
+    info has ``q``, ``dq``, ``t``, ``randomized`` (what was drawn, see
+    :class:`~smc_gym.scenarios.RandomizeConfig`) when the scenario randomizes, and each effect option
+    given (``p`` .. ``delay_steps``) with the value applied.
 
     ## Episode End
 
@@ -200,7 +213,7 @@ class TwoLinkTrackingEnv(gym.Env):
         super().reset(seed=seed)
         sc = self.scenario
         opts = parse_reset_options(options, sc, None)
-        ep = draw_episode(sc, self.np_random, opts.get("p"))
+        ep = draw_episode(sc, self.np_random, {k: v for k, v in opts.items() if k in EFFECT_OPTIONS})
         q0, dq0 = opts.get("q0", sc.q0), opts.get("dq0", sc.dq0)
         self._state = (*map(float, q0), *map(float, dq0))
         self._k = 0
@@ -213,6 +226,7 @@ class TwoLinkTrackingEnv(gym.Env):
         info = {"q": np.array(self._state[:2]), "dq": np.array(self._state[2:]), "t": 0.0}
         if ep.randomized is not None:
             info["randomized"] = ep.randomized
+        info.update(ep.applied)
         return obs, info
 
     def step(self, action):
@@ -308,16 +322,17 @@ class TwoLinkTrackingEnv(gym.Env):
 
             self._dist = scaled
         if sc.noise.enabled:
-            self._noise_scale = sc.noise.scale() * ep.noise_gain
+            self._noise_scale = ep.sigma
         self._delay = ep.delay
         self._actuated = ep.delay > 0 or self._rate_step is not None
-        self._commands = [(0.0, 0.0)] * self._buffer_len
+        # the commanded torques of the last max(delay) + 1 steps (a ring; a delay option may need more)
+        self._commands = [(0.0, 0.0)] * max(self._buffer_len, ep.delay + 1)
         self._applied = (0.0, 0.0)
 
     def _actuate(self, u1: float, u2: float) -> tuple[float, float]:
         """Applied torque from the commanded one: delayed by ``delay`` steps (zero before), then rate
         limited (the vector env does the same on arrays)."""
-        n, k = self._buffer_len, self._k
+        n, k = len(self._commands), self._k
         self._commands[k % n] = (u1, u2)
         u1, u2 = self._commands[(k - self._delay) % n] if k >= self._delay else (0.0, 0.0)
         if self._rate_step is not None:

@@ -19,7 +19,7 @@ from ..disturbances import NOISE_BLOCK
 from ..dynamics import ROTATION_LIMIT, _lumped, euler_step, kernel, rk4_step
 from ..references import reference_columns
 from ..scenarios import DEFAULT_SCENARIO, Scenario
-from .episode import draw_episode, parse_reset_options
+from .episode import draw_episode, parse_reset_options, row_options
 from .render import render_arm
 from .two_link_tracking import (FAILURE_ERROR, NON_FINITE_ACTION, NON_FINITE_STATE, OBS_DIM, SPEED_LIMIT,
                                 check_action_dtype, setup_task, spaces_of_one_env)
@@ -177,9 +177,16 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
     - Seeds: ``reset(seed=s)`` seeds row i with ``s + i``; ``reset(seed=[s0, s1, ...])`` row by row.
       Each row has its own generator (randomization, disturbance parameters, measurement noise).
       ``np_random_seed`` is the seed given (a tuple for a list of seeds).
-    - Reset options, for that reset only (an autoreset uses the scenario's values): ``q0``, ``dq0``
-      of shape (2,) for all rows or (N, 2); ``p``, the plant's p1..p5, of shape (5,) or (N, 5) (one
-      plant per row; the nominal model does not change). ``plants`` is the (N, 5) array in use.
+    - Reset options, for that reset only (an autoreset uses the scenario's values), each the single
+      env's shape for all rows or with a leading axis of N, one value per row: ``q0``, ``dq0`` [rad],
+      [rad/s] (2,) or (N, 2); ``p``, the plant's p1..p5, (5,) or (N, 5) (the nominal model does not
+      change); ``disturbance_scale`` (tau_d -> v tau_d), ``noise_scale`` (sigmas x v),
+      ``friction_scale`` (viscous and Coulomb x v), all [-] in [0, 1000], and ``delay_steps``
+      (integers 0..1000 [steps]; the ring of commanded torques grows to the largest), each () or (N,)
+      (table and rules: :mod:`smc_gym.envs.episode`). The compiled step reads them as per-row arrays
+      (plant columns, friction columns, scaled tau_d columns, noise sigmas, delayed torques), so a
+      batch of N different values costs one step. ``plants`` is the (N, 5) array in use; the reset's
+      infos report each effect option given under its key.
     - Autoreset: Gymnasium's ``AutoresetMode.NEXT_STEP``: the step after a row ends resets that row
       (its action is ignored, reward 0, both flags False) and returns its first observation; that
       row's infos are the reset's (``q``, ``dq``, ``t``, ``randomized``), the step keys are masked
@@ -235,9 +242,11 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         self._commands = np.zeros((self._buffer_len, N, 2)) if self._actuated else None
         self._applied = np.zeros((N, 2))
         self._quant_arr = None if self._quant is None else np.array(self._quant)
-        self._scaled_disturbance = sc.randomize.disturbance_amplitude is not None or \
-            sc.randomize.disturbance_frequency is not None
+        #: tau_d(s_f t) per row (randomized frequencies); else tau_d(t) once for all rows
+        self._time_scaled = sc.randomize.disturbance_frequency is not None
+        self._gain_scaled = False  #: some row's tau_d is scaled (randomized amplitude, disturbance_scale)
         self._row_infos: list = [None] * N
+        self._row_applied: list = [{}] * N
 
     @property
     def plants(self) -> np.ndarray:
@@ -263,6 +272,8 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
                 raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={N}")
             self._rngs = [seeding.np_random(s)[0] for s in seeds]
         opts = parse_reset_options(options, self.scenario, N)
+        if "delay_steps" in opts:
+            self._fit_delay_buffer(int(opts["delay_steps"].max()))
         self._needs_reset = False
         self._reset_rows(self._all, opts)
         return self._obsT.T, self._reset_infos(self._all, {})
@@ -333,18 +344,26 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
 
     # --- internals -------------------------------------------------------------------------------
     def _stage_disturbance(self, t, h: float) -> np.ndarray:
-        """tau_d at the stage times t, t + h/2, t + h as (6, N) rows (d1, d2 at each); with the
-        randomized scaling s_A tau_d(s_f t) of each row."""
-        if self._scaled_disturbance:
-            cols = []
-            for tt in (t, t + 0.5 * h, t + h):
-                d1, d2 = self.disturbance.columns(self._time_scale * tt)
-                cols += [self._gain * d1, self._gain * d2]
-            return np.stack(cols)
-        cols = [c for tt in (t, t + 0.5 * h, t + h) for c in self.disturbance.columns(tt)]
+        """tau_d at the stage times t, t + h/2, t + h as (6, N) rows (d1, d2 at each); with each
+        row's scaling g tau_d(s_f t) (g: randomized amplitude times disturbance_scale, s_f: randomized
+        frequency)."""
+        times = (t, t + 0.5 * h, t + h)
+        if self._time_scaled:
+            return np.stack([self._gain * c for tt in times for c in self.disturbance.columns(self._time_scale * tt)])
+        cols = [c for tt in times for c in self.disturbance.columns(tt)]
+        if self._gain_scaled:  # tau_d(t) once, times each row's gain
+            return np.stack([self._gain * c for c in cols])
         if isinstance(cols[0], float):  # one time for all rows: evaluate once, broadcast
             return _broadcast_rows(cols, self.num_envs)
         return np.stack([np.broadcast_to(c, (self.num_envs,)) for c in cols])
+
+    def _fit_delay_buffer(self, delay: int) -> None:
+        """Grow the ring of commanded torques (max delay + 1 steps, shared by the rows) to hold ``delay``
+        [steps]; at a reset of every row only."""
+        if delay + 1 > self._buffer_len or (delay > 0 and self._commands is None):
+            self._buffer_len = max(self._buffer_len, delay + 1)
+            self._commands = np.zeros((self._buffer_len, self.num_envs, 2))
+            self._actuated = True
 
     def _actuate(self, a: np.ndarray) -> np.ndarray:
         """Applied torques (N, 2): commanded clip(a) tau_max, delayed by each row's delay (zero
@@ -391,25 +410,26 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         sc = self.scenario
         q0 = opts.get("q0", np.tile(sc.q0, (self.num_envs, 1)))
         dq0 = opts.get("dq0", np.tile(sc.dq0, (self.num_envs, 1)))
-        p = opts.get("p")
         self._x[:, rows] = np.concatenate([q0, dq0], axis=1).T[:, rows]
         self._k[rows] = 0
         self._in_step = None
         self._autoreset[rows] = False
         for i in np.flatnonzero(rows):
             rng = self._rngs[i]
-            ep = draw_episode(sc, rng, None if p is None else p[i])
+            ep = draw_episode(sc, rng, row_options(opts, i))
             self._P[i], self._C[:, i] = ep.p, ep.c
             if self._F is not None:
                 self._F[:, i] = ep.friction
             self._gain[i], self._time_scale[i] = ep.dist_gain, ep.dist_time
-            self._scale[i] = sc.noise.scale() * ep.noise_gain
+            self._scale[i] = ep.sigma
             self._delay[i] = ep.delay
             self._row_infos[i] = ep.randomized
+            self._row_applied[i] = ep.applied
             self._dist_params[i] = self.disturbance.sample(rng)
             if self._noise.shape[1] > 1:
                 self._noise[i] = rng.standard_normal((NOISE_BLOCK, 4))
         self._shared_plant = bool((self._C == np.array(self._c_shared)[:, None]).all())
+        self._gain_scaled = bool((self._gain != 1.0).any())
         if self._actuated:
             self._commands[:, rows] = 0.0
             self._applied[rows] = 0.0
@@ -438,6 +458,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
             info = {"q": self._x[0:2, i].copy(), "dq": self._x[2:4, i].copy(), "t": 0.0}
             if self._row_infos[i] is not None:
                 info["randomized"] = self._row_infos[i]
+            info.update(self._row_applied[i])
             infos = self._add_info(infos, info, i)
         return infos
 
