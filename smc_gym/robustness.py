@@ -10,25 +10,28 @@ Usage::
 Parameters (:data:`PARAMS`; each value changes the plant or the episode, never the policy and never the
 controllers' nominal model):
 
-==================  ==========================================================================================
-param               what the value v does to the scenario
-==================  ==========================================================================================
-arm_scale           plant p1..p5 = v x the scenario's plant (masses and inertias together; nominal unchanged),
-                    one row per value through ``reset(options={"p": (N, 5)})``
-disturbance_scale   tau_d bias and amplitude x v (the paper's disturbance: v = 1)
-noise_scale         measurement noise sigma_q, sigma_dq x v; a noiseless scenario takes case2's sigmas
-                    (1e-3 rad, 1e-2 rad/s) as its unit
-delay_steps         actuator delay of v control periods (v = 10: 10 ms at dt = 1 ms)
-friction_scale      joint friction = v x :data:`REFERENCE_FRICTION` (viscous and Coulomb), or v x the
-                    scenario's own friction when it has one
-==================  ==========================================================================================
+==================  ==================================================================  ======================
+param               what the value v does to the scenario                               reset option of a row
+==================  ==================================================================  ======================
+arm_scale           plant p1..p5 = v x the scenario's plant (masses and inertias         ``p`` (N, 5)
+                    together; nominal unchanged)
+disturbance_scale   tau_d bias and amplitude x v (the paper's disturbance: v = 1)       ``disturbance_scale``
+noise_scale         measurement noise sigma_q, sigma_dq x v; a noiseless scenario       ``noise_scale``
+                    takes case2's sigmas (1e-3 rad, 1e-2 rad/s) as its unit
+delay_steps         actuator delay of v control periods (v = 10: 10 ms at dt = 1 ms)    ``delay_steps``
+friction_scale      joint friction = v x :data:`REFERENCE_FRICTION` (viscous and         ``friction_scale``
+                    Coulomb), or v x the scenario's own friction when it has one
+==================  ==================================================================  ======================
 
-How it runs: for each (parameter, policy) the runs are one batch of the native vector env per distinct
-scenario (all of arm_scale's values share one batch; the others need one batch per value, since they
-change the scenario) with rows = values x seeds; metrics stream through :func:`smc_gym.rollout.rollout`
-(memory O(rows)). A deterministic scenario (no noise, no random disturbance, no randomization) runs one
-seed whatever ``--seeds`` says: more would repeat it. ``--monte-carlo N`` runs N rows of the scenario's
-``randomize:`` section (row i seeded BASE + i), one batch per policy.
+How it runs: for each (parameter, policy) the runs are one batch of the native vector env, rows = values
+x seeds, each row's value through its reset option (``smc_gym.envs.episode``; the batch's scenario is
+the given one, with the unit noise or friction switched on where it has none: a scale of 0 switches it
+off again, exactly). Each value is also applied as the scenario override it stands for (``Param.overrides``),
+which checks it and says whether the value's scenario is stochastic; rows equal those scenarios' runs
+(tested). Metrics stream through :func:`smc_gym.rollout.rollout` (memory O(rows)). A deterministic
+value (no noise, no random disturbance, no randomization) runs one seed whatever ``--seeds`` says: more
+would repeat it. ``--monte-carlo N`` runs N rows of the scenario's ``randomize:`` section (row i seeded
+BASE + i), one batch per policy.
 
 Outputs in DIR: ``robustness.csv`` (long format: one row per controller, param, value, seed or sample,
 joint), ``robustness.md`` (per parameter and policy: nominal RMSE, worst case, median, fraction of runs
@@ -96,10 +99,18 @@ def _friction(sc: Scenario, v: float) -> dict:
     return {"friction": {k: _scale_pair(p, v) for k, p in base.items()}}
 
 
+def _with_noise(sc: Scenario) -> dict:
+    return {} if sc.noise.enabled else {"noise": dict(NOISE_UNIT)}
+
+
+def _with_friction(sc: Scenario) -> dict:
+    return {} if sc.friction.enabled else {"friction": dict(REFERENCE_FRICTION)}
+
+
 @dataclass(frozen=True)
 class Param:
-    """A robustness parameter: its values' unit, the nominal value, the default grid, and how a value
-    changes the scenario (``overrides``) or the row's plant (``plant_scale``)."""
+    """A robustness parameter: its values' unit, the nominal value, the default grid, the reset option
+    that gives a row its value, and the scenario override the value stands for."""
 
     name: str
     unit: str
@@ -107,17 +118,33 @@ class Param:
     values: tuple[float, ...]
     lower: float  #: smallest allowed value
     upper: float  #: largest allowed value
-    overrides: Callable[[Scenario, float], dict] | None = None  #: scenario overrides for value v
-    plant_scale: bool = False  #: v multiplies the row's plant p1..p5 (reset option "p")
+    option: str  #: the reset option of a row (smc_gym.envs.episode); "p": v x the scenario's plant
+    #: scenario overrides for value v (the value's meaning, its checks; None: the scenario as it is)
+    overrides: Callable[[Scenario, float], dict] | None = None
+    #: overrides of the batch's scenario: the effect switched on at scale 1 where the scenario lacks it
+    unit_overrides: Callable[[Scenario], dict] | None = None
     integer: bool = False
+
+    def batch_scenario(self, sc: Scenario) -> Scenario:
+        """The scenario of the batch whose rows take their value through :attr:`option`."""
+        return sc if self.unit_overrides is None else sc.with_overrides(**self.unit_overrides(sc))
+
+    def options(self, sc: Scenario, value_of_row: np.ndarray) -> dict[str, np.ndarray]:
+        """The reset options giving row i the value ``value_of_row[i]`` on :meth:`batch_scenario`."""
+        if self.option == "p":
+            return {"p": value_of_row[:, None] * sc.plant().params.as_array()}
+        return {self.option: value_of_row.astype(np.int64) if self.integer else value_of_row}
 
 
 PARAMS: dict[str, Param] = {p.name: p for p in (
-    Param("arm_scale", "x plant p", 1.0, (0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0), 0.05, 20.0, plant_scale=True),
-    Param("disturbance_scale", "x tau_d", 1.0, (0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0), 0.0, 1e3, _disturbance),
-    Param("noise_scale", "x sigma", 0.0, (0.0, 1.0, 3.0, 10.0, 30.0), 0.0, 1e3, _noise),
-    Param("delay_steps", "control periods", 0.0, (0, 1, 2, 3, 5, 7, 10), 0, 1000, _delay, integer=True),
-    Param("friction_scale", "x reference friction", 0.0, (0.0, 0.5, 1.0, 2.0, 5.0, 10.0), 0.0, 1e3, _friction),
+    Param("arm_scale", "x plant p", 1.0, (0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0), 0.05, 20.0, "p"),
+    Param("disturbance_scale", "x tau_d", 1.0, (0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0), 0.0, 1e3,
+          "disturbance_scale", _disturbance),
+    Param("noise_scale", "x sigma", 0.0, (0.0, 1.0, 3.0, 10.0, 30.0), 0.0, 1e3, "noise_scale", _noise, _with_noise),
+    Param("delay_steps", "control periods", 0.0, (0, 1, 2, 3, 5, 7, 10), 0, 1000, "delay_steps", _delay,
+          integer=True),
+    Param("friction_scale", "x reference friction", 0.0, (0.0, 0.5, 1.0, 2.0, 5.0, 10.0), 0.0, 1e3,
+          "friction_scale", _friction, _with_friction),
 )}
 
 
@@ -127,16 +154,15 @@ def _stochastic(sc: Scenario) -> bool:
     return bool(sc.noise.enabled or sc.disturbance.kind == "random" or sc.randomize.enabled)
 
 
-def _batch(sc: Scenario, policy_name: str, seeds: np.ndarray, p: np.ndarray | None) -> dict[str, np.ndarray]:
-    """One batch: rows seeded ``seeds``, with per-row plants ``p`` (N, 5) or the scenario's."""
+def _batch(sc: Scenario, policy_name: str, seeds: np.ndarray, options: dict | None) -> dict[str, np.ndarray]:
+    """One batch: rows seeded ``seeds``, reset with ``options`` (per-row values, or None)."""
     from .leaderboard.plan import make_env
     from .policies import make_policy
     from .rollout import rollout
 
     venv = make_env(sc, len(seeds))
     try:
-        stats = rollout(venv, make_policy(policy_name, venv), seeds=seeds,
-                        options=None if p is None else {"p": p})
+        stats = rollout(venv, make_policy(policy_name, venv), seeds=seeds, options=options)
     finally:
         venv.close()
     return {"rmse_deg": stats.rmse_deg(), "aae_deg": stats.aae_deg(), "max_torque_Nm": stats.max_abs_tau,
@@ -145,23 +171,19 @@ def _batch(sc: Scenario, policy_name: str, seeds: np.ndarray, p: np.ndarray | No
 
 def run_param(sc: Scenario, policy: str, param: Param, values: Sequence[float], n_seeds: int,
               seed_base: int = 0) -> list[dict[str, Any]]:
-    """Long-format rows (one per value, seed, joint) of ``policy`` on ``sc`` with ``param`` at ``values``."""
-    rows: list[dict[str, Any]] = []
-    if param.plant_scale:  # one batch: rows = values x seeds, one plant per row
-        groups = [(sc, list(values))]
-    else:
-        groups = [(sc.with_overrides(**param.overrides(sc, v)), [v]) for v in values]
-    for scenario, vals in groups:
-        k = n_seeds if _stochastic(scenario) else 1
-        seeds = np.tile(seed_base + np.arange(k), len(vals))
-        value_of_row = np.repeat(np.asarray(vals, dtype=np.float64), k)
-        p = (value_of_row[:, None] * scenario.plant().params.as_array()) if param.plant_scale else None
-        out = _batch(scenario, policy, seeds, p)
-        for i, (v, s) in enumerate(zip(value_of_row, seeds, strict=True)):
-            for j in range(2):
-                rows.append({"controller": policy, "param": param.name, "value": float(v), "seed": int(s),
-                             "joint": j + 1, **{m: out[m][i, j] for m in out}})
-    return rows
+    """Long-format rows (one per value, seed, joint) of ``policy`` on ``sc`` with ``param`` at ``values``:
+    one batch, rows = values x seeds, each row's value through ``param.option``."""
+    counts = []
+    for v in values:  # each value's scenario: checks the value; deterministic ones run one seed
+        scenario = sc if param.overrides is None else sc.with_overrides(**param.overrides(sc, v))
+        counts.append(n_seeds if _stochastic(scenario) else 1)
+    value_of_row = np.repeat(np.asarray(values, dtype=np.float64), counts)
+    seeds = np.concatenate([seed_base + np.arange(k) for k in counts])
+    batch_sc = param.batch_scenario(sc)
+    out = _batch(batch_sc, policy, seeds, param.options(batch_sc, value_of_row))
+    return [{"controller": policy, "param": param.name, "value": float(v), "seed": int(s), "joint": j + 1,
+             **{m: out[m][i, j] for m in out}}
+            for i, (v, s) in enumerate(zip(value_of_row, seeds, strict=True)) for j in range(2)]
 
 
 def run_monte_carlo(sc: Scenario, policy: str, n: int, seed_base: int = 0) -> list[dict[str, Any]]:

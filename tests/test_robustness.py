@@ -72,15 +72,46 @@ def test_work_items_are_plain_data_for_any_backend():
     assert [r["param"] for r in rows] == ["delay_steps", "delay_steps"]
 
 
-def test_arm_scale_rows_equal_scenarios_with_that_plant():
-    rows = run_param(SHORT, "proposed", PARAMS["arm_scale"], [0.5, 2.0], n_seeds=1)
+def _scenario_run(sc, policy, seeds):
+    """The oracle: one batch of ``sc`` itself (no reset options), rmse_deg (N, 2) and terminated (N,)."""
+    from smc_gym.leaderboard.plan import make_env
+    from smc_gym.policies import make_policy
+    from smc_gym.rollout import rollout
+
+    venv = make_env(sc, len(seeds))
+    stats = rollout(venv, make_policy(policy, venv), seeds=seeds)
+    return stats.rmse_deg(), stats.terminated
+
+
+SWEEPS = {"arm_scale": [0.5, 1.0, 2.0], "disturbance_scale": [0.0, 1.0, 5.0], "noise_scale": [0.0, 3.0, 30.0],
+          "delay_steps": [0, 2, 7], "friction_scale": [0.0, 1.0, 10.0]}
+
+
+@pytest.mark.parametrize("name", list(SWEEPS))
+def test_sweep_is_one_batch_whose_rows_equal_the_scenarios_of_their_values(name, monkeypatch):
+    """All values x seeds run as one batch (per-row reset options); row (v, seed) equals a batch of the
+    scenario with v applied as a scenario field (arm_scale: the plant v x heavy, nominal kept heavy)."""
+    param, values = PARAMS[name], SWEEPS[name]
+    batches = []
+    real = robustness._batch
+    monkeypatch.setattr(robustness, "_batch", lambda *a: batches.append(a[3]) or real(*a))
+    rows = run_param(SHORT, "proposed", param, values, n_seeds=2)
+    assert len(batches) == 1 and batches[0] is not None  # one batch, the values as reset options
     heavy = SHORT.plant().params.as_array()
-    for v in (0.5, 2.0):
-        plant = SHORT.with_overrides(arm=list(v * heavy), nominal_arm="heavy")
-        ref = run_param(plant, "proposed", PARAMS["noise_scale"], [0.0], 1)
-        got = [r["rmse_deg"] for r in rows if r["value"] == v]
-        np.testing.assert_allclose(got, [r["rmse_deg"] for r in ref], rtol=1e-10)
-    assert rows[0]["rmse_deg"] != rows[2]["rmse_deg"]
+    got = {}
+    for r in rows:
+        got.setdefault(r["value"], {}).setdefault(r["seed"], [None, None])[r["joint"] - 1] = r["rmse_deg"]
+    for v in values:
+        if name == "arm_scale":
+            sc = SHORT.with_overrides(arm=list(v * heavy), nominal_arm="heavy")
+        else:
+            sc = SHORT.with_overrides(**param.overrides(SHORT, v))
+        seeds = sorted(got[v])
+        assert seeds == ([0, 1] if robustness._stochastic(sc) else [0])  # deterministic values: one seed
+        rmse, terminated = _scenario_run(sc, "proposed", seeds)
+        np.testing.assert_allclose([got[v][s] for s in seeds], rmse, rtol=1e-12, atol=0)
+        assert not terminated.any()
+    assert len({round(got[v][0][0], 9) for v in values}) == len(values)  # the values change the episode
 
 
 def test_delay_and_friction_change_the_episode():

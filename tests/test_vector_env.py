@@ -164,3 +164,101 @@ def test_plant_option_is_for_one_reset_and_is_checked():
     single = gym.make("TwoLinkTracking-v0", horizon=0.003)
     with pytest.raises(ValueError, match="shape \\(5,\\)"):
         single.reset(options={"p": plants})
+
+
+FRICTION = {"viscous": [0.5, 0.3], "coulomb": [1.0, 0.6]}  # [N m s/rad], [N m]
+#: each effect option: (scenario keywords, one value per row, the scenario override a value stands for)
+EFFECT_OPTIONS = {
+    "disturbance_scale": ({}, [0.0, 0.5, 3.0, 10.0],
+                          lambda v: {"disturbance": {"bias": [v, v], "amplitude": [2.0 * v, 2.0 * v]}}),
+    "noise_scale": ({"scenario": "case2"}, [0.0, 1.0, 3.0, 30.0],
+                    lambda v: {"noise": {"sigma_q": [1e-3 * v] * 2, "sigma_dq": [1e-2 * v] * 2}}),
+    "friction_scale": ({"friction": FRICTION}, [0.0, 0.5, 2.0, 10.0],
+                       lambda v: {"friction": {k: [x * v for x in pair] for k, pair in FRICTION.items()}}),
+    "delay_steps": ({}, [0, 1, 3, 7], lambda v: {"delay_steps": v}),
+}
+
+
+@pytest.mark.parametrize("key", list(EFFECT_OPTIONS))
+def test_per_row_effect_options_equal_single_envs_and_their_scenarios_to_1e12(key):
+    """Row i of a batch with per-row values of ``key`` equals a single env reset with row i's value, which
+    equals a single env of the scenario with that value, in closed loop; the next episode (autoreset) is
+    the scenario's again."""
+    from smc_gym import make_policy
+
+    kw, values, override = EFFECT_OPTIONS[key]
+    N, horizon, steps = len(values), 0.1, 230  # two autoresets
+    kw = {"horizon": horizon, **kw}
+    venv = make_vec(N, **kw)
+    envs = [gym.make("TwoLinkTracking-v0", **kw) for _ in range(N)]
+    oracles = [gym.make("TwoLinkTracking-v0", **{**kw, **override(v)}) for v in values]
+    obs_v, info_v = venv.reset(seed=3, options={key: np.array(values)})
+    np.testing.assert_array_equal(info_v[key], values)  # the reset info reports what was applied
+    obs_s = np.array([e.reset(seed=3 + i, options={key: v})[0] for i, (e, v) in enumerate(zip(envs, values, strict=True))])
+    obs_o = np.array([e.reset(seed=3 + i)[0] for i, e in enumerate(oracles)])
+    pol_v = make_policy("proposed", venv)
+    pols = [make_policy("proposed", e) for e in envs + oracles]
+    state_v, states, start_v = None, [None] * (2 * N), None
+    done, first = np.zeros(N, bool), True
+    q_first = None
+    for _ in range(steps):
+        a_v, state_v = pol_v.predict(obs_v, state_v, episode_start=start_v)
+        obs_v, r_v, term_v, trunc_v, info_v = venv.step(a_v)
+        for i, e in enumerate(envs):
+            if done[i]:  # autoreset: the scenario's values again
+                obs_s[i], _ = e.reset()
+                states[i] = None
+                continue
+            a, states[i] = pols[i].predict(obs_s[i], states[i])
+            obs_s[i], r, *_, info = e.step(a)
+            assert r_v[i] == pytest.approx(r, abs=1e-12)
+            for name in ("torque", "disturbance"):
+                np.testing.assert_allclose(info_v[name][i], info[name], rtol=1e-12, atol=1e-12)
+            if first:
+                a_o, states[N + i] = pols[N + i].predict(obs_o[i], states[N + i])
+                obs_o[i], *_ = oracles[i].step(a_o)
+        np.testing.assert_allclose(obs_v, obs_s, rtol=0, atol=1e-12)
+        if first:
+            np.testing.assert_allclose(obs_s, obs_o, rtol=0, atol=1e-12)
+            q_first = info_v["q"].copy()
+        start_v = done  # rows this step reset: their next action starts from the initial v_hat
+        done = term_v | trunc_v
+        first = first and not done.any()
+    assert np.ptp(q_first[:, 0]) > 1e-7  # the values differ, so do the rows
+    assert not np.array_equal(q_first[0], q_first[-1])
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"disturbance_scale": [1.0, 2.0]}, r"disturbance_scale=\[1.0, 2.0\]: expected finite numbers in \[0, 1000\] "
+                                        r"of shape \(\) or \(3,\)"),
+    ({"disturbance_scale": -0.5}, r"in \[0, 1000\]"),
+    ({"noise_scale": np.nan}, "noise_scale=nan: expected finite numbers"),
+    ({"delay_steps": 1.5}, r"delay_steps=1.5: expected integers in \[0, 1000\]"),
+    ({"delay_steps": [1, 2, 1001]}, r"integers in \[0, 1000\]"),
+    ({"friction_scale": 2.0}, "friction_scale: scales the joint friction, but the scenario has none"),
+    ({"noise_scale": 2.0}, "noise_scale: scales the measurement noise, but the scenario has none"),
+    ({"delay_steps": "x"}, "delay_steps='x'"),
+])
+def test_effect_options_are_checked_with_one_line(options, match):
+    venv = make_vec(3, horizon=0.01)
+    with pytest.raises(ValueError, match=match) as exc:
+        venv.reset(seed=0, options=options)
+    assert "\n" not in str(exc.value)
+    single = gym.make("TwoLinkTracking-v0", horizon=0.01)
+    with pytest.raises(ValueError, match=r"shape \(\)$"):
+        single.reset(options={"delay_steps": [1, 2, 3]})
+
+
+def test_delay_ring_grows_for_the_option_and_rows_keep_their_own_delay():
+    N = 3
+    venv = make_vec(N, horizon=0.05)
+    venv.reset(seed=0, options={"delay_steps": [0, 2, 5]})
+    actions = np.random.default_rng(0).uniform(-0.5, 0.5, (12, N, 2))
+    for t, a in enumerate(actions):
+        *_, info = venv.step(a)
+        for i, k in enumerate((0, 2, 5)):  # the torque commanded at step t is applied at t + k
+            np.testing.assert_array_equal(info["torque"][i], actions[t - k, i] * 1000.0 if t >= k else 0.0)
+    _, info = venv.reset(seed=0)  # no option: the scenario's delay (none), no key in the info
+    assert "delay_steps" not in info
+    *_, info = venv.step(actions[0])
+    np.testing.assert_array_equal(info["torque"], actions[0] * 1000.0)
