@@ -16,6 +16,7 @@ from smc_gym.envs import OBS_DDQD, OBS_DQ, OBS_E, OBS_EDOT, OBS_Q
 from .base import ConfiguredPolicy
 from .controller import ControllerConfig, SlidingModeController
 from .env_access import env_attribute
+from .fused import fused_step
 
 __all__ = ["SMCPolicy"]
 
@@ -36,6 +37,16 @@ class SMCPolicy(ConfiguredPolicy):
     def from_env(cls, config: ControllerConfig, env) -> SMCPolicy:
         """The controller with the env's nominal model, torque limit and control period."""
         return cls(config, env_attribute(env, "nominal_arm"), env_attribute(env, "tau_max"), env_attribute(env, "dt"))
+
+    def _predict(self, obs, v_hat, deterministic):
+        """tau / tau_max and v_hat_next from the compiled step (:mod:`.fused`; equal to :meth:`_torque`'s
+        numpy parts bit for bit), or from the numpy parts where it does not apply."""
+        fused = self.__dict__.get("_fused", False)
+        if fused is False:  # built on first use (after with_row_gains has stacked the rows)
+            fused = self._fused = fused_step(self.controller, self.tau_max, self.n_rows)
+        if fused is None:
+            return super()._predict(obs, v_hat, deterministic)
+        return fused.action(obs, v_hat)
 
     def _torque(self, obs, v_hat):
         if obs.shape[0] == 1 and self.n_rows is None:
