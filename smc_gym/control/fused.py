@@ -11,7 +11,7 @@ One step of n rows, 2 joints each (symbols of :mod:`.controller`, :mod:`.surface
    |e|^(a2-1) where |e| >= mu, |e|^(a3-1) where |e| < mu, and the angles pi e / (2 mu) of the elements
    inside mu;
 2. numpy: those powers, cos and sin of the inner angles, and the nominal model's cos q1, cos q2, sin q2,
-   cos(q1 + q2);
+   cos(q1 + q2) (stage 1 writes q1, q2, q1 + q2);
 3. ``_surface_rows`` (kernel): s, terms (Eq. 4-9, Eq. 50-51 or Eq. 54), |s|;
 4. numpy: the reaching law's powers |s|^b (b1, b2, and h3 or f1) and its arctan2 (Eq. 16 / Eq. 55);
 5. ``_torque_rows`` (kernel): the reaching law (Eq. 15 / 52 / 55 / 57), the switching function
@@ -52,11 +52,15 @@ _SURFACE_GAINS = ("_c1", "_c2", "_c3", "_a1m1", "_a1c2", "_a2", "_a2m1", "_mu", 
 
 # --- kernels ------------------------------------------------------------------------------------
 @kernel
-def _surface_bases(obs, code, SG, base, expo, ang, idx):  # pragma: no cover - compiled
+def _surface_bases(obs, code, SG, base, expo, ang, idx, angles):  # pragma: no cover - compiled
     """Stage 1: base[m] = |e| and expo[m] the exponent of the surface's m-th power per element (m = 0:
     a1 - 1 (fixed-time surface only); last: a2 - 1 outside mu, a3 - 1 inside); ang[:count], idx[:count]
-    the angles k e and flat indices (2 i + j) of the elements inside mu. Returns count."""
+    the angles k e and flat indices (2 i + j) of the elements inside mu; ``angles`` the rows q1, q2,
+    q1 + q2 of the nominal model's trigonometry. Returns count."""
     n, last, count = obs.shape[0], base.shape[0] - 1, 0
+    for i in range(n):
+        q1, q2 = obs[i, 0], obs[i, 1]
+        angles[0, i], angles[1, i], angles[2, i] = q1, q2, q1 + q2
     if code == LINEAR:  # no powers
         return 0
     one = SG.shape[1] == 1
@@ -121,11 +125,11 @@ def _surface_rows(obs, code, SG, P, cos_in, sin_in, idx, count, s_out, terms, ab
 
 
 @kernel
-def _torque_rows(obs, v_hat, s_arr, terms, abs_s, P, atan, code, RG, use_sat, BL, AD, dt, model, trig, inv_tau_max,
-                 action, v_next):  # pragma: no cover - compiled
+def _torque_rows(obs, v_hat, s_arr, terms, abs_s, P, atan, code, RG, use_sat, BL, AD, dt, model, cos3, sin2,
+                 inv_tau_max, action, v_next):  # pragma: no cover - compiled
     """Stage 5: the reaching law from the powers P = |s|^b and atan (stage 4), the switching function,
-    the compensation, u, tau of the nominal model (Eq. 20; ``trig`` = cos q1, cos q2, sin q2, cos(q1 + q2)
-    per row), v_hat after one period (Eq. 19) and the action tau / tau_max."""
+    the compensation, u, tau of the nominal model (Eq. 20; ``cos3`` = cos q1, cos q2, cos(q1 + q2) and
+    ``sin2`` = sin q2 per row), v_hat after one period (Eq. 19) and the action tau / tau_max."""
     n = obs.shape[0]
     one = RG.shape[1] == 1
     p1, p2, p3, p4g, p5g = model
@@ -162,7 +166,7 @@ def _torque_rows(obs, v_hat, s_arr, terms, abs_s, P, atan, code, RG, use_sat, BL
             v_next[i, 2, j] = v3 + dt * (AD[2, r, j] * (a_s * dq_sq) - AD[5, r, j] * v3)
         # M_hat u + C_hat dq + G_hat (smc_gym.control.model.NominalModel.torque, in its order)
         dq1, dq2 = obs[i, 2], obs[i, 3]
-        cq1, c2, s2, c12 = trig[0, i], trig[1, i], trig[2, i], trig[3, i]
+        cq1, c2, s2, c12 = cos3[0, i], cos3[1, i], sin2[i], cos3[2, i]
         h = p3 * s2
         m12 = p2 + p3 * c2
         g2 = p5g * c12
@@ -214,29 +218,25 @@ class FusedStep:
         self.idx = np.empty(2 * n, np.int64)
         self.r_expo = np.ascontiguousarray(np.stack([np.broadcast_to(b, (n, 2)) for b in self._exponents]))
         self.r_inner = None if self._inner is None else np.ascontiguousarray(np.broadcast_to(self._inner, (n, 2)))
-        self.trig_in = np.empty((3, n))
+        self.angles = np.empty((3, n))  # q1, q2, q1 + q2 [rad]
 
     def action(self, obs: np.ndarray, v_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(tau / tau_max (n, 2), v_hat after one period (n, 3, 2)) for float64 obs (n, OBS_DIM) and v_hat."""
         n = obs.shape[0]
         if n != self._n:
             self._buffers(n)
-        count = _surface_bases(obs, self.surface_code, self.SG, self.base, self.expo, self.ang, self.idx)
+        count = _surface_bases(obs, self.surface_code, self.SG, self.base, self.expo, self.ang, self.idx, self.angles)
         P = np.power(self.base, self.expo)  # |e|^(a1-1), |e|^(a2-1) or |e|^(a3-1)
         ang = self.ang[:count]
         cos_in, sin_in = np.cos(ang), np.sin(ang)
-        q1, q2 = obs[:, 0], obs[:, 1]
-        t = self.trig_in
-        t[0], t[1], t[2] = q1, q2, q1 + q2
-        cos3 = np.cos(t)
-        trig = np.stack((cos3[0], cos3[1], np.sin(q2), cos3[2]))
+        cos3, sin2 = np.cos(self.angles), np.sin(self.angles[1])  # cos q1, cos q2, cos(q1 + q2); sin q2
         s, terms, abs_s = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
         _surface_rows(obs, self.surface_code, self.SG, P, cos_in, sin_in, self.idx, count, s, terms, abs_s)
         Pr = np.power(abs_s, self.r_expo)  # |s|^b1, |s|^b2, |s|^h3 (or |s|^f1)
         atan = np.arctan2(1.0, self.r_inner * Pr[-1]) if self.r_inner is not None else abs_s
         action, v_next = np.empty((n, 2)), np.empty((n, 3, 2))
         _torque_rows(obs, np.ascontiguousarray(v_hat, dtype=np.float64), s, terms, abs_s, Pr, atan, self.reach_code,
-                     self.RG, self.use_sat, self.BL, self.AD, self.dt, self.model, trig, self.inv_tau_max,
+                     self.RG, self.use_sat, self.BL, self.AD, self.dt, self.model, cos3, sin2, self.inv_tau_max,
                      action, v_next)
         return action, v_next
 

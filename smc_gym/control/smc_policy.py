@@ -3,6 +3,10 @@ r"""The sliding-mode controllers as policies: :class:`SMCPolicy` (the predict co
 State: the adaptive estimates v_hat, (n_envs, 3, 2), v_hat[:, k, j] = v_(k+1) of joint j+1; zeros at the
 start of an episode. ``deterministic`` is accepted and ignored (the SMCs are deterministic).
 
+Speed: predict runs the compiled step of :mod:`.fused` (equal to the numpy parts of :mod:`.controller`
+bit for bit, tested), and the numpy parts where it does not apply (a nominal model other than the p-form
+arm, parts it does not know).
+
 Per-row gains: :meth:`SMCPolicy.with_row_gains` (from :class:`~.base.ConfiguredPolicy`) builds one policy
 whose row i of a batch uses its own config (row i of ``rows``), so a tuner evaluates N candidate gain sets
 as the N rows of one vector env in one run. Each row is validated as a whole config (coupled constraints
