@@ -77,6 +77,24 @@ def test_fused_step_with_per_row_gains_equals_the_numpy_parts(env):
     np.testing.assert_array_equal(v_next, ref_v)
 
 
+def test_policies_that_have_run_still_stack_and_their_stack_runs_its_own_step(env):
+    from smc_gym.control._util import stack_rows
+
+    a, b = make_policy("proposed", env), make_policy("proposed", env, k1=5.0)
+    obs = observations(2, seed=5)
+    for p in (a, b):
+        p.predict(obs)
+        assert p._fused is not None
+    stacked = stack_rows([a, b])
+    stacked.n_rows = 2
+    assert "_fused" not in vars(stacked)  # a cache of row 0's gains would be wrong for row 1
+    action, v_next = stacked._predict(obs, np.zeros((2, 3, 2)), True)
+    ref_action, ref_v = numpy_step(stacked, obs, np.zeros((2, 3, 2)))
+    np.testing.assert_array_equal(action, ref_action)
+    np.testing.assert_array_equal(v_next, ref_v)
+    assert action[0, 0] != action[1, 0]
+
+
 def test_closed_loop_on_the_vector_env_equals_the_numpy_parts():
     from smc_gym.rollout import rollout
 

@@ -79,7 +79,8 @@ def stack_rows(objs: list):
     (2,) gains become (n_rows, 2) and broadcast against a batch of n_rows observations); nested parts
     (dataclasses, and objects whose class sets ``STACKABLE = True``) are stacked the same way; boolean
     flags become their ``any`` over rows; records (a part's public fields, ``config``, ``configs``)
-    become the tuple of the rows' values; any other attribute that differs between rows is a ValueError
+    become the tuple of the rows' values; attributes the class lists in ``DERIVED`` (caches) are dropped;
+    any other attribute that differs between rows is a ValueError
     (it would otherwise apply row 0's value to every row).
     Sound for element-wise arithmetic, which is all the parts do.
     """
@@ -90,7 +91,11 @@ def stack_rows(objs: list):
     records = set(_PER_ROW_RECORDS)
     if dataclasses.is_dataclass(first):
         records |= {f.name for f in dataclasses.fields(first)}
+    derived = getattr(type(first), "DERIVED", ())  # caches built from the rest: rebuilt after stacking
     for name, value in vars(first).items():
+        if name in derived:
+            del vars(out)[name]
+            continue
         values = [vars(o)[name] for o in objs]
         if isinstance(value, np.ndarray):
             new = np.stack(values)

@@ -207,33 +207,34 @@ class FusedStep:
         self.dt = float(controller.dt)
         self.model = tuple(float(x) for x in controller.model._p)
         self.inv_tau_max = _table([1.0 / np.asarray(tau_max, np.float64)], n_rows)  # [1/(N m)]
-        self._n = -1
+        self._tables: dict[int, tuple] = {}  #: n -> the reaching law's exponents and arctan2 factors tiled to (n, 2)
 
-    def _buffers(self, n: int) -> None:
-        """Work arrays and the tiled exponent tables of a batch of n rows (made again when n changes)."""
-        self._n = n
-        self.base = np.empty((self.n_pow, n, 2))
-        self.expo = np.empty((self.n_pow, n, 2))
-        self.ang = np.empty(2 * n)
-        self.idx = np.empty(2 * n, np.int64)
-        self.r_expo = np.ascontiguousarray(np.stack([np.broadcast_to(b, (n, 2)) for b in self._exponents]))
-        self.r_inner = None if self._inner is None else np.ascontiguousarray(np.broadcast_to(self._inner, (n, 2)))
-        self.angles = np.empty((3, n))  # q1, q2, q1 + q2 [rad]
+    def _tiled(self, n: int) -> tuple:
+        """The reaching law's exponent table (k, n, 2) and arctan2 factor (n, 2) (or None) for n rows, made
+        once per n (read-only; work arrays are made per call, so one FusedStep serves threads alike)."""
+        tables = self._tables.get(n)
+        if tables is None:
+            expo = np.ascontiguousarray(np.stack([np.broadcast_to(b, (n, 2)) for b in self._exponents]))
+            inner = None if self._inner is None else np.ascontiguousarray(np.broadcast_to(self._inner, (n, 2)))
+            if len(self._tables) >= 8:
+                self._tables.clear()
+            tables = self._tables[n] = (expo, inner)
+        return tables
 
     def action(self, obs: np.ndarray, v_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(tau / tau_max (n, 2), v_hat after one period (n, 3, 2)) for float64 obs (n, OBS_DIM) and v_hat."""
         n = obs.shape[0]
-        if n != self._n:
-            self._buffers(n)
-        count = _surface_bases(obs, self.surface_code, self.SG, self.base, self.expo, self.ang, self.idx, self.angles)
-        P = np.power(self.base, self.expo)  # |e|^(a1-1), |e|^(a2-1) or |e|^(a3-1)
-        ang = self.ang[:count]
-        cos_in, sin_in = np.cos(ang), np.sin(ang)
-        cos3, sin2 = np.cos(self.angles), np.sin(self.angles[1])  # cos q1, cos q2, cos(q1 + q2); sin q2
+        r_expo, r_inner = self._tiled(n)
+        base, expo = np.empty((self.n_pow, n, 2)), np.empty((self.n_pow, n, 2))
+        ang, idx, angles = np.empty(2 * n), np.empty(2 * n, np.int64), np.empty((3, n))  # angles: q1, q2, q1 + q2
+        count = _surface_bases(obs, self.surface_code, self.SG, base, expo, ang, idx, angles)
+        P = np.power(base, expo)  # |e|^(a1-1), |e|^(a2-1) or |e|^(a3-1)
+        cos_in, sin_in = np.cos(ang[:count]), np.sin(ang[:count])
+        cos3, sin2 = np.cos(angles), np.sin(angles[1])  # cos q1, cos q2, cos(q1 + q2); sin q2
         s, terms, abs_s = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
-        _surface_rows(obs, self.surface_code, self.SG, P, cos_in, sin_in, self.idx, count, s, terms, abs_s)
-        Pr = np.power(abs_s, self.r_expo)  # |s|^b1, |s|^b2, |s|^h3 (or |s|^f1)
-        atan = np.arctan2(1.0, self.r_inner * Pr[-1]) if self.r_inner is not None else abs_s
+        _surface_rows(obs, self.surface_code, self.SG, P, cos_in, sin_in, idx, count, s, terms, abs_s)
+        Pr = np.power(abs_s, r_expo)  # |s|^b1, |s|^b2, |s|^h3 (or |s|^f1)
+        atan = np.arctan2(1.0, r_inner * Pr[-1]) if r_inner is not None else abs_s
         action, v_next = np.empty((n, 2)), np.empty((n, 3, 2))
         _torque_rows(obs, np.ascontiguousarray(v_hat, dtype=np.float64), s, terms, abs_s, Pr, atan, self.reach_code,
                      self.RG, self.use_sat, self.BL, self.AD, self.dt, self.model, cos3, sin2, self.inv_tau_max,

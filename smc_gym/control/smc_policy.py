@@ -31,6 +31,7 @@ class SMCPolicy(ConfiguredPolicy):
 
     state_shape = (3, 2)
     state_name = "v_hat"
+    DERIVED = ("_fused",)  #: the compiled step, built from the controller on first use (stack_rows drops it)
 
     def __init__(self, config: ControllerConfig, nominal_arm: TwoLinkArm, tau_max, dt: float):
         self.controller = SlidingModeController(config, nominal_arm, dt)
