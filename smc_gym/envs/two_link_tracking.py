@@ -126,14 +126,14 @@ class TwoLinkTrackingEnv(gym.Env):
     and effects (with its ``randomize:`` draws, if any), unless ``reset(options=...)`` says otherwise
     for this one episode (the nominal model handed to controllers never changes):
 
-    | option              | shape | for this episode                                        | allowed          |
-    |---------------------|-------|---------------------------------------------------------|------------------|
-    | ``q0``, ``dq0``     | (2,)  | initial angles [rad], rates [rad/s]                     | q0 range, below max_joint_speed |
-    | ``p``               | (5,)  | the plant's p1..p5 [kg m^2 (p1-p3), kg m (p4, p5)]       | a valid plant    |
-    | ``disturbance_scale`` | ()  | tau_d(t) -> v tau_d(t) [-]                              | [0, 1000]        |
-    | ``noise_scale``     | ()    | noise sigmas x v [-] (a scenario with noise)            | [0, 1000]        |
-    | ``friction_scale``  | ()    | viscous and Coulomb friction x v [-] (with friction)    | [0, 1000]        |
-    | ``delay_steps``     | ()    | actuator delay k [steps]                                | integers 0..1000 |
+    | option                | shape | for this episode                                    | allowed            |
+    |-----------------------|-------|-----------------------------------------------------|--------------------|
+    | ``q0``, ``dq0``       | (2,)  | initial angles [rad], rates [rad/s]                 | q0 range; below max_joint_speed |
+    | ``p``                 | (5,)  | the plant's p1..p5 [kg m^2 (p1-p3), kg m (p4, p5)]   | a valid plant      |
+    | ``disturbance_scale`` | ()    | tau_d(t) -> v tau_d(t) [-]                          | [0, 1000]          |
+    | ``noise_scale``       | ()    | noise sigmas x v [-] (a scenario with noise)        | [0, 1000]          |
+    | ``friction_scale``    | ()    | viscous and Coulomb friction x v [-] (with friction) | [0, 1000]          |
+    | ``delay_steps``       | ()    | actuator delay k [steps]                            | integers 0..1000   |
 
     ``p`` and ``delay_steps`` replace the scenario's (and randomized) value, the scales multiply the
     scenario's value (before a randomized factor); details in :mod:`smc_gym.envs.episode`. A bad
