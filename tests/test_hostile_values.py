@@ -74,6 +74,8 @@ def test_boundary_values_are_accepted_by_both(overrides):
 @pytest.mark.parametrize("options", [
     {"q0": [1e308, 0.0]}, {"q0": [NAN, 0.0]}, {"dq0": [INF, 0.0]}, {"dq0": [60.0, 0.0]},
     {"p": [NAN, 1.0, 0.0, 1.0, 1.0]}, {"p": [1.0, 1.0, 2.0, 1.0, 1.0]}, {"q0": "ab"},
+    {"delay_steps": 1e308}, {"delay_steps": -1}, {"disturbance_scale": INF}, {"disturbance_scale": [[1.0]]},
+    {"friction_scale": NAN}, {"noise_scale": 1.0},
 ])
 def test_hostile_reset_options_are_refused_by_both(options):
     for env in (TwoLinkTrackingEnv(), TwoLinkTrackingVectorEnv(2)):
