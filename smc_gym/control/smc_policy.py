@@ -3,6 +3,10 @@ r"""The sliding-mode controllers as policies: :class:`SMCPolicy` (the predict co
 State: the adaptive estimates v_hat, (n_envs, 3, 2), v_hat[:, k, j] = v_(k+1) of joint j+1; zeros at the
 start of an episode. ``deterministic`` is accepted and ignored (the SMCs are deterministic).
 
+Speed: predict runs the compiled step of :mod:`.fused` (equal to the numpy parts of :mod:`.controller`
+bit for bit, tested), and the numpy parts where it does not apply (a nominal model other than the p-form
+arm, parts it does not know).
+
 Per-row gains: :meth:`SMCPolicy.with_row_gains` (from :class:`~.base.ConfiguredPolicy`) builds one policy
 whose row i of a batch uses its own config (row i of ``rows``), so a tuner evaluates N candidate gain sets
 as the N rows of one vector env in one run. Each row is validated as a whole config (coupled constraints
@@ -16,6 +20,7 @@ from smc_gym.envs import OBS_DDQD, OBS_DQ, OBS_E, OBS_EDOT, OBS_Q
 from .base import ConfiguredPolicy
 from .controller import ControllerConfig, SlidingModeController
 from .env_access import env_attribute
+from .fused import fused_step
 
 __all__ = ["SMCPolicy"]
 
@@ -26,6 +31,7 @@ class SMCPolicy(ConfiguredPolicy):
 
     state_shape = (3, 2)
     state_name = "v_hat"
+    DERIVED = ("_fused",)  #: the compiled step, built from the controller on first use (stack_rows drops it)
 
     def __init__(self, config: ControllerConfig, nominal_arm: TwoLinkArm, tau_max, dt: float):
         self.controller = SlidingModeController(config, nominal_arm, dt)
@@ -36,6 +42,16 @@ class SMCPolicy(ConfiguredPolicy):
     def from_env(cls, config: ControllerConfig, env) -> SMCPolicy:
         """The controller with the env's nominal model, torque limit and control period."""
         return cls(config, env_attribute(env, "nominal_arm"), env_attribute(env, "tau_max"), env_attribute(env, "dt"))
+
+    def _predict(self, obs, v_hat, deterministic):
+        """tau / tau_max and v_hat_next from the compiled step (:mod:`.fused`; equal to :meth:`_torque`'s
+        numpy parts bit for bit), or from the numpy parts where it does not apply."""
+        fused = self.__dict__.get("_fused", False)
+        if fused is False:  # built on first use (after with_row_gains has stacked the rows)
+            fused = self._fused = fused_step(self.controller, self.tau_max, self.n_rows)
+        if fused is None:
+            return super()._predict(obs, v_hat, deterministic)
+        return fused.action(obs, v_hat)
 
     def _torque(self, obs, v_hat):
         if obs.shape[0] == 1 and self.n_rows is None:
