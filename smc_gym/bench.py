@@ -16,7 +16,11 @@ Rows (docs/design.md section 6; the targets are those of issues 2, 3 and 11):
 - batched predict: env-steps/s of ``proposed`` on the vector env (N = 1024, predict included)
   / CartPole's vector env, reported without a target;
 - randomized closed loop: the same with 1,024 different plants (``reset(options={"p": (1024, 5)})``,
-  p = heavy's p1..p5 times per-parameter factors log-uniform in 0.5-2), target >= 0.15 (issue 11).
+  p = heavy's p1..p5 times per-parameter factors log-uniform in 0.5-2), target >= 0.15 (issue 11);
+- tuning: trials/s of a fresh ``python -m smc_gym.tune`` study of ``proposed`` on light-arm (the
+  starting config and two batches of 32 candidates as rows of one vector env, one worker, TPE and its
+  SQLite study included); the ratio is its env-steps/s over CartPole's vector env's, without a target
+  (best of at most 2 runs: a run takes tens of seconds).
 
 Each measurement alternates ours and the reference ``--repeats`` times and keeps the best of each,
 which makes the ratio robust to other load on the machine. Absolute numbers are printed for scale
@@ -92,6 +96,29 @@ def _time_closed_loop(policy_name: str, vector: bool, plants: bool = False) -> f
     return time.perf_counter() - t
 
 
+N_TRIALS = 65  #: the tuning row: the starting config and two batches of 32
+
+
+def _time_tuning() -> float:
+    import tempfile
+
+    from .tuning.study import TuneSettings, run_study
+
+    with tempfile.TemporaryDirectory(prefix="smc-gym-bench-") as d:
+        t = time.perf_counter()
+        run_study(TuneSettings("proposed", ("light-arm",), N_TRIALS, Path(d), jobs=1, progress=False))
+        return time.perf_counter() - t
+
+
+def _tuning_steps() -> int:
+    """Env-steps of the tuning row: trials x the scenario's seeds x its steps."""
+    from .scenarios import load_scenario
+    from .tuning.study import DEFAULT_SEEDS
+
+    sc = load_scenario("light-arm")
+    return N_TRIALS * int(sc.evaluation.seeds or DEFAULT_SEEDS) * round(sc.horizon / sc.dt)
+
+
 def _best_pair(ours, ref, repeats: int) -> tuple[float, float]:
     """Best (minimum) time of each over ``repeats`` alternating runs."""
     t_ours, t_ref = [], []
@@ -137,6 +164,10 @@ def run(repeats: int) -> list[dict]:
     rows.append(dict(what=f"closed loop: proposed + vector env, {N_VEC} different plants, env-steps/s",
                      ours=N_VEC * 200 / t_ours, reference="CartPole-v1 vector", ref=N_VEC * 200 / t_ref,
                      ratio=t_ref / t_ours, target=0.15))
+    t_ours, t_ref = _best_pair(_time_tuning, lambda: _time_vector("CartPole-v1", ac, 200), min(repeats, 2))
+    rows.append(dict(what=f"tuning: proposed on light-arm, trials/s ({N_TRIALS} trials, batches of 32, 1 worker; "
+                          "ratio of env-steps/s)", ours=N_TRIALS / t_ours, reference="CartPole-v1 vector",
+                     ref=N_VEC * 200 / t_ref, ratio=(_tuning_steps() / t_ours) / (N_VEC * 200 / t_ref), target=None))
     return rows
 
 
@@ -155,8 +186,10 @@ def to_markdown(rows: list[dict], repeats: int) -> str:
     for r in rows:
         target = "-" if r["target"] is None else f">= {r['target']:.2f}"
         met = "-" if r["target"] is None else ("yes" if r["ratio"] >= r["target"] else "NO")
-        lines.append(f"| {r['what']} | {r['ours']:,.0f} | {r['reference']} | {r['ref']:,.0f} | "
-                     f"{r['ratio']:.2f} | {target} | {met} |")
+        ours = f"{r['ours']:,.0f}" if r["ours"] >= 100 else f"{r['ours']:.2f}"
+        ratio = f"{r['ratio']:.2f}" if r["ratio"] >= 0.1 else f"{r['ratio']:.3f}"
+        lines.append(f"| {r['what']} | {ours} | {r['reference']} | {r['ref']:,.0f} | "
+                     f"{ratio} | {target} | {met} |")
     return "\n".join(lines) + "\n"
 
 
