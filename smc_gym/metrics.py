@@ -147,7 +147,7 @@ class LastExceedance:
 
 @dataclass(frozen=True)
 class Variation:
-    """Total variation of ``term`` over the episode: sum over its steps k >= 1 of |x_k - x_(k-1)|."""
+    """Total variation of the torque over the episode [N m]: sum over its steps k >= 1 of |tau_k - tau_(k-1)|."""
 
     def start(self, n_rows: int) -> np.ndarray:
         return np.zeros((n_rows, 2))
