@@ -101,11 +101,16 @@ class TrackingEvalCallback(BaseCallback):
         vecnormalize: the training VecNormalize (or None).
         workdir: where the best model's files go.
         log: a callable taking one line of text.
+        on_eval: called after each evaluation with its CSV row; returning False stops training (a
+            hyperparameter search prunes a trial this way); None = never stop.
     """
 
     def __init__(self, config: AgentConfig, make_env: Callable[[str], Any], make_base: Callable[[Any], Any],
-                 vecnormalize: Any, workdir: Path, log: Callable[[str], None] = print):
+                 vecnormalize: Any, workdir: Path, log: Callable[[str], None] = print,
+                 on_eval: Callable[[dict[str, Any]], bool] | None = None):
         super().__init__()
+        self.on_eval = on_eval
+        self.stopped = False  #: True when on_eval stopped training
         self.config = config
         self.scenarios = config.evaluation_scenarios
         self.envs = {name: make_env(name) for name in self.scenarios}
@@ -138,12 +143,17 @@ class TrackingEvalCallback(BaseCallback):
         if self.steps >= self.next_eval:
             while self.next_eval <= self.steps:
                 self.next_eval += self.config.eval_freq
-            self.evaluate()
+            row = self.evaluate()
+            if self.on_eval is not None and not self.on_eval(row):
+                self.stopped = True
+                return False
         return True
 
     def _on_training_end(self) -> None:
-        if not self.rows or self.rows[-1]["timesteps"] != self.steps:
-            self.evaluate()
+        if not self.stopped and (not self.rows or self.rows[-1]["timesteps"] != self.steps):
+            row = self.evaluate()
+            if self.on_eval is not None:
+                self.on_eval(row)
 
     def _normalizer(self) -> ObsNormalizer | None:
         return ObsNormalizer.from_vecnormalize(self.vecnormalize) if self.vecnormalize is not None else None

@@ -235,9 +235,11 @@ def package_versions() -> dict[str, str]:
 
 
 # --- training ----------------------------------------------------------------------------------------
-def train(cfg: AgentConfig, workdir: Path, progress: bool = True) -> dict[str, Any]:
+def train(cfg: AgentConfig, workdir: Path, progress: bool = True,
+          on_eval: Callable[[dict[str, Any]], bool] | None = None) -> dict[str, Any]:
     """Train ``cfg`` and write the best model's files (deploy files, model.zip, vecnormalize.pkl) and the
-    learning curve into ``workdir``. Returns train_info."""
+    learning curve into ``workdir``. Returns train_info. ``on_eval(row)`` is called after each tracking
+    evaluation; False stops training early (``train_info["stopped_early"]``)."""
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.utils import set_random_seed
 
@@ -254,7 +256,7 @@ def train(cfg: AgentConfig, workdir: Path, progress: bool = True) -> dict[str, A
     total = cfg.n_timesteps
     bar = ProgressBar(total, cfg.action_repeat, enabled=progress)
     evaluator = TrackingEvalCallback(cfg, lambda name: make_eval_env(cfg, name), lambda env: make_base(cfg, env),
-                                     vecnormalize, workdir, log=bar.write)
+                                     vecnormalize, workdir, log=bar.write, on_eval=on_eval)
     t0 = time.perf_counter()
     model.learn(total_timesteps=math.ceil(total / cfg.action_repeat), callback=CallbackList([bar, evaluator]),
                 tb_log_name=cfg.name, progress_bar=False)
@@ -271,7 +273,7 @@ def train(cfg: AgentConfig, workdir: Path, progress: bool = True) -> dict[str, A
         "best_eval": {k: v for k, v in best.items() if "/" in k},
         "base_eval": {n: {k: v for k, v in m.items() if k.startswith(("rmse", "aae"))}
                       for n, m in evaluator.base_eval.items()},
-        "tensorboard": tb,
+        "tensorboard": tb, "stopped_early": evaluator.stopped,
     }
     return info
 

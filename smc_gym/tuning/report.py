@@ -17,7 +17,7 @@ import yaml
 from .space import SearchSpace
 from .study import Budget, best_trial
 
-__all__ = ["TARGETS", "TRIALS_COLUMNS", "best_yaml", "trials_csv", "write_outputs"]
+__all__ = ["TARGETS", "TRIALS_COLUMNS", "best_yaml", "history_figures", "trials_csv", "write_outputs"]
 
 TARGETS = ("trials.csv", "best.yaml", "optimization_history.png", "param_importances.png")  #: the output set
 TRIALS_COLUMNS = ("number", "state", "rmse_deg", "peak_torque_Nm", "chattering_Nm", "feasible", "reason")
@@ -82,7 +82,19 @@ def best_yaml(study, space: SearchSpace, budget: Budget, name: str) -> str | Non
     return "\n".join(lines) + "\n" + yaml.safe_dump(data, sort_keys=False)
 
 
-def _figures(study, out) -> list[str]:
+def _value(t) -> float:
+    """A trial's objective, or a pruned trial's last reported value (nan: none)."""
+    if t.value is not None:
+        return float(t.value)
+    return float(t.intermediate_values[max(t.intermediate_values)]) if t.intermediate_values else math.nan
+
+
+def history_figures(study, out, ylabel: str = "mean RMSE [deg]", labels: tuple[str, str, str] = (
+        "over budget", "within budget", "best within budget"), include_pruned: bool = False) -> list[str]:
+    """optimization_history.png (and param_importances.png from 3 complete trials) into OutputSet ``out``.
+
+    A COMPLETE trial counts toward the best when its user attr ``feasible`` is true (absent: true);
+    ``include_pruned`` also draws PRUNED trials (at their last reported value) with the first label."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -90,21 +102,22 @@ def _figures(study, out) -> list[str]:
     import optuna
     from optuna.trial import TrialState
 
-    done = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
+    states = (TrialState.COMPLETE, TrialState.PRUNED) if include_pruned else (TrialState.COMPLETE,)
+    done = [t for t in study.get_trials(deepcopy=False, states=states) if math.isfinite(_value(t))]
     if not done:
         return []
     written = []
     num = np.array([t.number for t in done])
-    val = np.array([t.value for t in done])
-    ok = np.array([bool(t.user_attrs.get("feasible")) for t in done])
+    val = np.array([_value(t) for t in done])
+    ok = np.array([t.state == TrialState.COMPLETE and bool(t.user_attrs.get("feasible", True)) for t in done])
     best = np.minimum.accumulate(np.where(ok, val, np.inf))
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.scatter(num[~ok], val[~ok], s=8, c="0.7", label="over budget")
-    ax.scatter(num[ok], val[ok], s=8, c="C0", label="within budget")
-    ax.step(num[np.isfinite(best)], best[np.isfinite(best)], where="post", c="C3", label="best within budget")
+    ax.scatter(num[~ok], val[~ok], s=8, c="0.7", label=labels[0])
+    ax.scatter(num[ok], val[ok], s=8, c="C0", label=labels[1])
+    ax.step(num[np.isfinite(best)], best[np.isfinite(best)], where="post", c="C3", label=labels[2])
     ax.set_yscale("log")
     ax.set_xlabel("trial")
-    ax.set_ylabel("mean RMSE [deg]")
+    ax.set_ylabel(ylabel)
     ax.set_title(f"optimization history: {study.study_name}")
     ax.legend()
     fig.tight_layout()
@@ -148,7 +161,7 @@ def write_outputs(study, space: SearchSpace, budget: Budget, out: Path, name: st
             outs.write_text("best.yaml", text)
             written.append("best.yaml")
         if figures:
-            written += _figures(study, outs)
+            written += history_figures(study, outs)
         outs.commit()
     return written
 

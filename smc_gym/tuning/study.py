@@ -48,6 +48,8 @@ __all__ = [
     "check_settings",
     "open_study",
     "run_study",
+    "seeded_study",
+    "storage_url",
     "study_name",
 ]
 
@@ -175,17 +177,28 @@ def _seeds(sc: Scenario, settings: TuneSettings) -> list[int]:
     return list(range(int(n)))
 
 
-def open_study(settings: TuneSettings, n_existing: int | None = None):
-    """The study in ``settings.out`` (created if absent) with the seeded, constrained TPE sampler."""
+def storage_url(out: str | Path) -> str:
+    """The Optuna storage of a study folder: SQLite ``<out>/study.db``."""
+    return f"sqlite:///{Path(out).resolve() / 'study.db'}"
+
+
+def seeded_study(out: str | Path, name: str, seed: int, n_existing: int | None = None, pruner=None, **tpe):
+    """Study ``name`` in ``out/study.db`` (created if absent, else loaded: a rerun resumes it), minimizing,
+    with a TPE sampler seeded ``seed + trials already in the study`` (a resumed run does not replay the
+    first run's draws); ``tpe`` are further TPESampler arguments. Shared by the controller and agent tuners."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = f"sqlite:///{Path(settings.out).resolve() / 'study.db'}"
-    study = optuna.create_study(storage=storage, study_name=study_name(settings.controller, settings.scenarios),
-                                direction="minimize", load_if_exists=True)
+    study = optuna.create_study(storage=storage_url(out), study_name=name, direction="minimize",
+                                load_if_exists=True, pruner=pruner)
     n = len(study.trials) if n_existing is None else n_existing
-    study.sampler = optuna.samplers.TPESampler(seed=settings.seed + n, multivariate=True, constant_liar=True)
+    study.sampler = optuna.samplers.TPESampler(seed=seed + n, multivariate=True, constant_liar=True, **tpe)
     return study
+
+
+def open_study(settings: TuneSettings, n_existing: int | None = None):
+    """The study in ``settings.out`` (created if absent) with the seeded, constrained TPE sampler."""
+    return seeded_study(settings.out, study_name(settings.controller, settings.scenarios), settings.seed, n_existing)
 
 
 def best_trial(study):

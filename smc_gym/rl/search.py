@@ -1,0 +1,324 @@
+"""Hyperparameter search spaces of RL agents (configs/agents/search/<name>.yaml) and one search trial.
+
+A search space file, rl-baselines3-zoo style (the zoo writes its samplers in code; here they are data)::
+
+    algo: ppo                      # the spaces's algorithm (the starting agent config must match)
+    description: "..."
+    params:                        # config key -> distribution
+      hyperparams.learning_rate: {type: loguniform, low: 1.0e-5, high: 1.0e-3}
+      hyperparams.gamma: {type: categorical, choices: [0.9, 0.95, 0.98, 0.99]}
+      policy_kwargs.log_std_init: {type: uniform, low: -3.0, high: 0.0}
+      policy_kwargs.net_arch: {type: categorical, choices: [[64, 64], [128, 128]]}
+      action_repeat: {type: int, low: 2, high: 20, log: true}
+
+A key is a top-level field of :class:`~smc_gym.rl.config.AgentConfig`, ``hyperparams.<field>`` of the
+algorithm's hyperparameters or ``policy_kwargs.<field>``; the fields that define the objective or the
+budget (algo, scenario, seed, n_timesteps, the evaluation fields, description) are not searchable.
+Distributions: ``categorical`` (``choices``: a non-empty list; lists such as a net_arch are Optuna
+choices as their JSON text), ``uniform`` and ``loguniform`` (``low < high``, finite; loguniform
+``low > 0``), ``int`` (integers ``low < high``, optional ``log``, ``step``). Every value of a distribution
+(its bounds, each choice) must give a valid agent config on its own; and the starting config's value
+must lie in the space (it is the study's first trial). Errors are one line naming the file and key.
+
+:func:`run_trial` is one trial: train the sampled config for the trial budget and return its score,
+the deployed agent's best evaluation (mean RMSE [deg] on the first evaluation scenario, both joints,
+the whole episode: the model that ``smc_gym.train`` ships), reporting the best-so-far score after each
+evaluation to the Optuna trial so that the pruner can stop a bad one.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..config_io import ConfigError, load_yaml, resolve_config
+from .config import AgentConfig, PolicyKwargs
+
+__all__ = ["FAILED_SCORE", "Dim", "SearchSpace", "TrialTask", "load_search_space", "run_trial"]
+
+DISTRIBUTIONS = ("categorical", "uniform", "loguniform", "int")
+#: fields whose change would change the objective or the budget, not the agent
+FIXED = ("algo", "scenario", "seed", "n_timesteps", "eval_freq", "eval_scenarios", "eval_horizon", "best_by",
+         "description", "policy", "residual")
+FAILED_SCORE = 1000.0  #: [deg] the score reported for an evaluation whose episode failed (inf is not reportable)
+
+
+@dataclass(frozen=True)
+class Dim:
+    """One searched config key and its distribution."""
+
+    key: str  #: "hyperparams.gamma", "policy_kwargs.net_arch", "action_repeat", ...
+    type: str  #: one of DISTRIBUTIONS
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    step: int | None = None
+    choices: tuple[Any, ...] = ()
+
+    def suggest(self, trial) -> Any:
+        """The config value of this key sampled on an Optuna trial."""
+        if self.type == "categorical":
+            encoded = [_encode(c) for c in self.choices]
+            return _decode(trial.suggest_categorical(self.key, encoded))
+        if self.type == "int":
+            return trial.suggest_int(self.key, int(self.low), int(self.high), step=self.step or 1, log=self.log)
+        return trial.suggest_float(self.key, self.low, self.high, log=self.type == "loguniform")
+
+    def optuna_value(self, value: Any) -> Any:
+        """The Optuna parameter of config value ``value`` (for enqueueing the starting config)."""
+        return _encode(value) if self.type == "categorical" else value
+
+    def contains(self, value: Any) -> bool:
+        if self.type == "categorical":
+            return _encode(value) in [_encode(c) for c in self.choices]
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            return False
+        if self.type == "int" and (int(value) != value or (self.step and (value - self.low) % self.step)):
+            return False
+        return self.low <= value <= self.high
+
+    def describe(self) -> dict[str, Any]:
+        """The distribution as plain data (stored in the study; a resumed run must ask for the same)."""
+        d = {k: v for k, v in dataclasses.asdict(self).items() if v not in (None, (), False) and k != "key"}
+        if "choices" in d:
+            d["choices"] = [_plain(c) for c in self.choices]
+        return d
+
+
+def _plain(v: Any) -> Any:
+    return [_plain(x) for x in v] if isinstance(v, (list, tuple)) else v
+
+
+def _encode(v: Any) -> Any:
+    """An Optuna categorical choice: None, bool, int, float and str as they are, anything else as JSON."""
+    return json.dumps(_plain(v)) if isinstance(v, (list, tuple, dict)) else v
+
+
+def _decode(v: Any) -> Any:
+    if isinstance(v, str) and v[:1] in "[{":
+        return json.loads(v)
+    return v
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """A search space file: its algorithm and its dimensions, in file order."""
+
+    name: str
+    algo: str
+    dims: tuple[Dim, ...]
+    description: str = ""
+
+    def suggest(self, trial) -> dict[str, Any]:
+        """{key: config value} sampled on an Optuna trial."""
+        return {d.key: d.suggest(trial) for d in self.dims}
+
+    def start_params(self, base: AgentConfig) -> dict[str, Any]:
+        """The Optuna parameters of the starting config's values."""
+        return {d.key: d.optuna_value(get_value(base, d.key)) for d in self.dims}
+
+    def describe(self) -> dict[str, Any]:
+        return {d.key: d.describe() for d in self.dims}
+
+
+def get_value(cfg: AgentConfig, key: str) -> Any:
+    """The value of dotted ``key`` in ``cfg`` (lists for tuples)."""
+    data: Any = cfg.to_dict()
+    for part in key.split("."):
+        data = data[part]
+    return data
+
+
+def apply(base: AgentConfig, values: dict[str, Any], **top: Any) -> AgentConfig:
+    """``base`` with the dotted keys of ``values`` (and the top-level fields ``top``) replaced, validated
+    again (a ConfigError names the offending field). PPO: batch_size may not exceed n_steps * n_envs."""
+    data = base.to_dict()
+    for key, v in values.items():
+        section, _, field = key.rpartition(".")
+        target = data[section] if section else data
+        target[field] = _plain(v)
+    data.update(top)
+    cfg = AgentConfig.from_dict(data)
+    hp = cfg.hyperparams
+    if cfg.algo == "ppo" and hp.batch_size > hp.n_steps * cfg.n_envs:
+        raise ConfigError(f"hyperparams.batch_size={hp.batch_size}: exceeds n_steps * n_envs = "
+                          f"{hp.n_steps * cfg.n_envs} (one rollout)")
+    return cfg
+
+
+def _known_keys(algo: str) -> set[str]:
+    from .config import HYPERPARAMS
+
+    top = {f.name for f in dataclasses.fields(AgentConfig)} - set(FIXED) - {"hyperparams", "policy_kwargs"}
+    return (top | {f"hyperparams.{f.name}" for f in dataclasses.fields(HYPERPARAMS[algo])}
+            | {f"policy_kwargs.{f.name}" for f in dataclasses.fields(PolicyKwargs)})
+
+
+def _number(where: str, spec: dict, key: str, integer: bool = False) -> float:
+    v = spec.get(key)
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (not integer or v == int(v))
+    if not ok:
+        raise ConfigError(f"{where}: {key}={v!r}: expected a finite {'integer' if integer else 'number'}")
+    return int(v) if integer else float(v)
+
+
+def _dim(where: str, key: str, spec: Any) -> Dim:
+    if not isinstance(spec, dict):
+        raise ConfigError(f"{where}: expected a mapping with 'type', got {spec!r}")
+    kind = spec.get("type")
+    if kind not in DISTRIBUTIONS:
+        raise ConfigError(f"{where}: type={kind!r}: allowed: {', '.join(DISTRIBUTIONS)}")
+    allowed = {"categorical": {"type", "choices"}, "uniform": {"type", "low", "high"},
+               "loguniform": {"type", "low", "high"}, "int": {"type", "low", "high", "log", "step"}}[kind]
+    extra = sorted(set(spec) - allowed)
+    if extra:
+        raise ConfigError(f"{where}: unknown keys {', '.join(extra)} for type {kind}; allowed: {', '.join(sorted(allowed))}")
+    if kind == "categorical":
+        choices = spec.get("choices")
+        if not isinstance(choices, list) or not choices:
+            raise ConfigError(f"{where}: choices={choices!r}: expected a non-empty list")
+        if len({json.dumps(_plain(c)) for c in choices}) != len(choices):
+            raise ConfigError(f"{where}: choices={choices!r}: duplicates")
+        return Dim(key, kind, choices=tuple(_plain(c) for c in choices))
+    integer = kind == "int"
+    low, high = _number(where, spec, "low", integer), _number(where, spec, "high", integer)
+    if not low < high:
+        raise ConfigError(f"{where}: low={low!r}, high={high!r}: expected low < high")
+    log = spec.get("log", False)
+    if not isinstance(log, bool):
+        raise ConfigError(f"{where}: log={log!r}: expected true or false")
+    if (kind == "loguniform" or log) and low <= 0:
+        raise ConfigError(f"{where}: low={low!r}: a log scale needs low > 0")
+    step = spec.get("step")
+    if step is not None:
+        step = _number(where, spec, "step", True)
+        if step < 1 or log:
+            raise ConfigError(f"{where}: step={step!r}: expected an integer >= 1 (and no log scale)")
+    return Dim(key, kind, low, high, log, step)
+
+
+def _samples(d: Dim) -> list[Any]:
+    """Values that must each give a valid config: the bounds or every choice."""
+    return list(d.choices) if d.type == "categorical" else [d.low, d.high] if d.type != "int" else [int(d.low), int(d.high)]
+
+
+def load_search_space(name_or_path: str | Path, base: AgentConfig | None = None) -> SearchSpace:
+    """A search space by name (configs/agents/search/<name>.yaml) or path, checked against ``base`` (the
+    starting agent config: same algorithm, every bound or choice valid, its own values inside)."""
+    path = resolve_config("agents/search", name_or_path)
+    data = load_yaml(path)
+    where = path.name
+    extra = sorted(set(data) - {"algo", "description", "params"})
+    if extra:
+        raise ConfigError(f"{where}: unknown keys {', '.join(extra)}; allowed: algo, description, params")
+    from .algorithms import ALGOS
+
+    algo = data.get("algo")
+    if algo not in ALGOS:
+        raise ConfigError(f"{where}: algo={algo!r}: allowed: {', '.join(ALGOS)}")
+    params = data.get("params")
+    if not isinstance(params, dict) or not params:
+        raise ConfigError(f"{where}: params: expected a non-empty mapping of config key -> distribution")
+    known = _known_keys(algo)
+    dims = []
+    for key, spec in params.items():
+        if key not in known:
+            why = "fixed by the study (objective or budget)" if key in FIXED else "not an agent config key"
+            raise ConfigError(f"{where}: params.{key}: {why}; searchable: {', '.join(sorted(known))}")
+        dims.append(_dim(f"{where}: params.{key}", key, spec))
+    space = SearchSpace(path.stem, algo, tuple(dims), str(data.get("description", "")))
+    if base is not None:
+        check_against(space, base, where)
+    return space
+
+
+def check_against(space: SearchSpace, base: AgentConfig, where: str) -> None:
+    """ConfigError unless ``space`` fits ``base`` (see :func:`load_search_space`)."""
+    if base.algo != space.algo:
+        raise ConfigError(f"{where}: algo={space.algo!r}, but the starting config is for {base.algo!r}")
+    for d in space.dims:
+        for v in _samples(d):
+            try:
+                AgentConfig.from_dict({**base.to_dict(), **_nested(base, d.key, v)})
+            except ConfigError as exc:
+                raise ConfigError(f"{where}: params.{d.key}: value {v!r} is not allowed ({exc})") from None
+        start = get_value(base, d.key)
+        if not d.contains(start):
+            raise ConfigError(f"{where}: params.{d.key}: the starting config's value {start!r} is outside the space "
+                              "(it is the study's first trial)")
+
+
+def _nested(base: AgentConfig, key: str, v: Any) -> dict[str, Any]:
+    section, _, field = key.rpartition(".")
+    if not section:
+        return {field: _plain(v)}
+    return {section: {**base.to_dict()[section], field: _plain(v)}}
+
+
+# --- one trial -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrialTask:
+    """What a worker needs to run one trial (plain data: it pickles for local processes and Ray)."""
+
+    storage: str  #: Optuna storage URL (the study's SQLite file)
+    study_name: str
+    trial_id: int  #: Optuna's trial id (not its number)
+    number: int  #: the trial's number in the study
+    config: dict  #: the trial's AgentConfig.to_dict()
+    prune: bool = True
+    n_startup_trials: int = 5  #: MedianPruner: trials completed before pruning starts
+    n_warmup_steps: int = 1  #: MedianPruner: evaluations of a trial before it can be pruned
+
+
+def _pruner(task: TrialTask):
+    import optuna
+
+    if not task.prune:
+        return optuna.pruners.NopPruner()
+    return optuna.pruners.MedianPruner(n_startup_trials=task.n_startup_trials, n_warmup_steps=task.n_warmup_steps)
+
+
+def run_trial(task: TrialTask) -> dict[str, Any]:
+    """Train ``task.config`` in a temporary folder; report the best-so-far score after each evaluation
+    (step = evaluation index 1, 2, ...) and stop when the pruner says so. Returns {"score", "pruned",
+    "best_timesteps", "control_periods", "wall_s", "evaluations"} or {"error": one line} when training
+    raised (e.g. non-finite losses)."""
+    import optuna
+
+    from .train import deterministic_torch, train
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.load_study(study_name=task.study_name, storage=task.storage, pruner=_pruner(task))
+    trial = optuna.trial.Trial(study, task.trial_id)
+    cfg = AgentConfig.from_dict(task.config)
+    best = [math.inf]
+    pruned = [False]
+
+    def on_eval(row: dict[str, Any]) -> bool:
+        score = row["score"] if math.isfinite(row["score"]) else FAILED_SCORE
+        best[0] = min(best[0], score)
+        n = len(rows_seen) + 1
+        rows_seen.append(row)
+        trial.report(best[0], n)
+        if trial.should_prune():
+            pruned[0] = True
+            return False
+        return True
+
+    rows_seen: list[dict[str, Any]] = []
+    tmp = Path(tempfile.mkdtemp(prefix=f"smc-gym-trial-{task.number}-"))
+    try:
+        with deterministic_torch():
+            info = train(cfg, tmp, progress=False, on_eval=on_eval)
+    except (ValueError, RuntimeError, FloatingPointError) as exc:
+        return {"error": " ".join(f"{type(exc).__name__}: {exc}".split())[:300]}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {"score": float(min(best[0], FAILED_SCORE)), "pruned": pruned[0], "best_timesteps": info["best_timesteps"],
+            "control_periods": info["control_periods_trained"], "wall_s": info["wall_time_s"],
+            "evaluations": len(rows_seen)}
