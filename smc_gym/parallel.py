@@ -281,7 +281,7 @@ def _run_local(fn, items: list, jobs: int, tick, describe, start_method: str | N
                     raise exc from _RemoteTraceback(tb)
                 results[idx] = payload
                 done += 1
-                tick()
+                tick(idx, payload)
                 hand_out(w)
         return results
     finally:
@@ -359,7 +359,7 @@ def _run_ray(fn, items: list, jobs: int, address, tick, describe) -> list:
                 except rex.RayError as exc:  # worker crashed, killed (OOM), node lost, ...
                     raise WorkerDied(f"Ray worker running {_describe(items[i], describe)} died "
                                      f"({type(exc).__name__}: {_one_line(exc)[:200]})") from None
-                tick()
+                tick(i, results[i])
         return results
     finally:
         for r in left:  # only unfinished tasks: cancelling a finished one trips a check in Ray 2.x
@@ -388,12 +388,15 @@ def _check_backend(backend: str, jobs: int) -> None:
 
 def run_tasks(fn: Callable, items: Sequence, *, jobs: int = 1, backend: str = "local", address: str | None = None,
               progress: bool | Callable[[int, int], None] | None = None, describe: Callable | None = None,
-              desc: str = "runs", start_method: str | None = None) -> list:
+              desc: str = "runs", start_method: str | None = None,
+              on_result: Callable[[int, object], None] | None = None) -> list:
     """``[fn(x) for x in items]`` on the chosen backend, in the order of ``items`` (see the module doc).
 
     ``describe(item)`` names an item in :class:`WorkerDied` messages (default: its repr, cut to 80
     characters); ``desc`` labels the progress bar; ``start_method`` overrides the local backend's
-    multiprocessing start method (default ``fork`` on Linux, ``spawn`` elsewhere)."""
+    multiprocessing start method (default ``fork`` on Linux, ``spawn`` elsewhere); ``on_result(index,
+    result)`` is called in the parent as each item finishes, in completion order (an exception it raises
+    stops the fan-out like a failed item)."""
     _check_backend(backend, jobs)
     if backend == "local" and address is not None:
         raise ConfigError("--address is only used with --backend ray")
@@ -405,7 +408,9 @@ def run_tasks(fn: Callable, items: Sequence, *, jobs: int = 1, backend: str = "l
         bar = tqdm(total=len(items), desc=desc, unit="run", file=sys.stderr, dynamic_ncols=True, leave=False)
     count = [0]
 
-    def tick() -> None:
+    def tick(index: int, result) -> None:
+        if on_result is not None:
+            on_result(index, result)
         count[0] += 1
         if bar is not None:
             bar.update()
@@ -417,9 +422,9 @@ def run_tasks(fn: Callable, items: Sequence, *, jobs: int = 1, backend: str = "l
             return _run_ray(fn, items, jobs, address, tick, describe)
         if jobs == 1 or len(items) <= 1:
             out = []
-            for item in items:
+            for i, item in enumerate(items):
                 out.append(fn(item))
-                tick()
+                tick(i, out[-1])
                 raise_if_terminated()
             return out
         return _run_local(fn, items, jobs, tick, describe, start_method)

@@ -3,7 +3,7 @@
 Usage::
 
     python -m smc_gym.train --algo ALGO [--residual BASE] [--scenario NAME] [--config FILE]
-                            [--seed N | --seeds 0,1,2 [--jobs J] [--backend local]]
+                            [--seed N | --seeds 0,1,2 [--jobs J] [--backend local|ray [--address ADDR]]]
                             [--timesteps N] [--out DIR] [--no-progress]
 
 ALGO is a key of :data:`smc_gym.rl.algorithms.ALGORITHMS` (ppo, sac, td3). The config (default
@@ -32,7 +32,13 @@ created with the first seed when missing. The run reads top to bottom:
 With ``--seeds`` every seed is one child process ``python -m smc_gym.train ... --seed k`` (``--jobs`` at
 a time, default min(#seeds, #CPUs)); their output lines are prefixed ``[seed k]``. A child that fails
 or dies (e.g. killed by the OOM killer) stops the others: exit 2 and one line naming the seed; the seed
-folders that finished stay. ``BACKENDS`` maps ``--backend`` to the function that runs the children.
+folders that finished stay. ``--backend ray`` runs every seed as a Ray task instead
+(:func:`smc_gym.parallel.run_tasks`; a local Ray instance with ``--jobs`` CPUs, or the cluster at
+``--address``): the worker trains into its own temporary folder and returns the files, and this process
+installs each seed folder through the same staging folder as soon as its task returns (all or nothing
+per seed; the workers need not share a file system with it). The outputs are the local backend's (same
+weights: each seed trains with one torch thread and deterministic algorithms in either). Ray is
+optional: without it, ``--backend ray`` is one line and exit 2.
 
 Reproducibility: the same config and seed give the same weights on the same machine and library
 versions (CPU, one torch thread, torch.use_deterministic_algorithms). SB3 does not promise
@@ -88,7 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
     seeds.add_argument("--seed", type=int, help="random seed (overrides the config)")
     seeds.add_argument("--seeds", metavar="LIST", help="comma-separated seeds, trained in parallel, e.g. 0,1,2")
     p.add_argument("--jobs", type=int, help="with --seeds: seeds trained at once (default min(#seeds, #CPUs))")
-    p.add_argument("--backend", default="local", help="with --seeds: where the seeds run; allowed: local")
+    p.add_argument("--backend", default="local",
+                   help='with --seeds: where the seeds run: local processes (default) or ray (pip install "smc-gym[ray]")')
+    p.add_argument("--address", metavar="ADDR", help="with --backend ray: an existing cluster (e.g. auto, "
+                   "ray://HEAD:10001); default: a local Ray instance with --jobs CPUs")
     p.add_argument("--timesteps", type=int, help="training budget in control periods (overrides n_timesteps)")
     p.add_argument("--out", metavar="DIR", help="agent folder (default agents/<agent>); seed k goes to DIR/seed-<k>")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -398,29 +407,40 @@ def install_seed(tmp: Path, out: Path, seed: int, write_default: bool = True) ->
     return target
 
 
+def build_seed(cfg: AgentConfig, workdir: Path, command: str, progress: bool = True) -> dict[str, Any]:
+    """Train ``cfg`` (its seed, deterministic torch) and write every file of its seed folder into the
+    empty folder ``workdir``; returns train_info."""
+    with deterministic_torch():
+        info = train(cfg, workdir, progress=progress)
+    (workdir / "config.yaml").write_text(
+        f"# resolved config of agent {cfg.name!r}; load with smc_gym.rl.load_agent_config\n"
+        + yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    (workdir / "command.txt").write_text(command + "\n")
+    (workdir / "seed.txt").write_text(f"{cfg.seed}\n")
+    (workdir / "versions.txt").write_text("".join(f"{k}=={v}\n" for k, v in package_versions().items()))
+    (workdir / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
+    missing = [f for f in OUTPUT_FILES if not (workdir / f).is_file()]
+    if missing:
+        raise RuntimeError(f"training finished without {', '.join(missing)}")
+    return info
+
+
+def _wrote(cfg: AgentConfig, target: Path, info: dict[str, Any], prefix: str = "") -> None:
+    first = cfg.evaluation_scenarios[0]
+    print(f"{prefix}wrote {target}: best {first} mean RMSE {info['best_eval'][first + '/rmse_mean']:.4g} deg at "
+          f"{info['best_timesteps']} steps; {info['wall_time_s']} s ({info['steps_per_s']} steps/s)", flush=True)
+
+
 def train_seed(cfg: AgentConfig, out: Path, command: str, progress: bool = True, write_default: bool = True) -> Path:
     """Train ``cfg`` (its seed) into a staging folder and install it as ``out/seed-<seed>``; the staging
     folder is removed whatever happens (error, Ctrl-C, SIGTERM). Returns the seed folder."""
     tmp = make_staging(out, cfg.seed)
     try:
-        with deterministic_torch():
-            info = train(cfg, tmp, progress=progress)
-        (tmp / "config.yaml").write_text(
-            f"# resolved config of agent {cfg.name!r}; load with smc_gym.rl.load_agent_config\n"
-            + yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-        (tmp / "command.txt").write_text(command + "\n")
-        (tmp / "seed.txt").write_text(f"{cfg.seed}\n")
-        (tmp / "versions.txt").write_text("".join(f"{k}=={v}\n" for k, v in package_versions().items()))
-        (tmp / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
-        missing = [f for f in OUTPUT_FILES if not (tmp / f).is_file()]
-        if missing:
-            raise RuntimeError(f"training finished without {', '.join(missing)}")
+        info = build_seed(cfg, tmp, command, progress)
         target = install_seed(tmp, out, cfg.seed, write_default)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    first = cfg.evaluation_scenarios[0]
-    print(f"wrote {target}: best {first} mean RMSE {info['best_eval'][first + '/rmse_mean']:.4g} deg at "
-          f"{info['best_timesteps']} steps; {info['wall_time_s']} s ({info['steps_per_s']} steps/s)", flush=True)
+    _wrote(cfg, target, info)
     return target
 
 
@@ -492,17 +512,75 @@ def run_local(commands: dict[int, list[str]], jobs: int, launcher: Sequence[str]
         _stop([p for p, _ in running.values()])
 
 
-#: --backend name -> function(commands {seed: argv}, jobs) running the seeds (raises RunFailed)
-BACKENDS: dict[str, Callable[[dict[int, list[str]], int], None]] = {"local": run_local}
+def ray_seed_task(task: tuple[dict, str]) -> dict[str, Any]:
+    """A Ray task: train config ``task[0]`` (AgentConfig.to_dict(), seed included) with command line
+    ``task[1]`` in a temporary folder of the worker; returns {"info", "files": {relative path: bytes}} (the
+    parent writes the seed folder) or {"error": one line}. Module level, so that Ray can import it."""
+    cfg = AgentConfig.from_dict(task[0])
+    tmp = Path(tempfile.mkdtemp(prefix=f"smc-gym-seed-{cfg.seed}-"))
+    try:
+        info = build_seed(cfg, tmp, task[1], progress=False)
+        files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(tmp.rglob("*")) if p.is_file()}
+    except Exception as exc:  # reported by the parent as this seed's failure, one line
+        return {"error": " ".join(f"{type(exc).__name__}: {exc}".split())[:300]}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {"info": info, "files": files}
 
 
-def run_seeds(args: argparse.Namespace, seeds: list[int], out: Path) -> list[Path]:
+def install_files(files: dict[str, bytes], out: Path, seed: int) -> Path:
+    """Write a seed folder's ``files`` into a staging folder beside ``out`` and install it (all or nothing)."""
+    tmp = make_staging(out, seed)
+    try:
+        for rel, data in files.items():
+            path = tmp / rel
+            if tmp not in path.resolve().parents:
+                raise RuntimeError(f"seed {seed}: file name {rel!r} outside its folder")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+        return install_seed(tmp, out, seed, write_default=False)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def run_ray(args: argparse.Namespace, cfgs: list[AgentConfig], commands: dict[int, list[str]], jobs: int,
+            out: Path) -> None:
+    """Every seed one Ray task (:func:`smc_gym.parallel.run_tasks`, a local instance with ``jobs`` CPUs or
+    ``--address``); each seed folder is installed by this process as soon as its task returns, so the
+    seeds that finished stay when another fails (RunFailed naming the seed)."""
+    from ..parallel import WorkerDied, run_tasks
+
+    tasks = [(c.to_dict(), "python -m smc_gym.train " + shlex.join(commands[c.seed])) for c in cfgs]
+
+    def on_result(i: int, result: dict[str, Any]) -> None:
+        cfg = cfgs[i]
+        if "error" in result:
+            raise RunFailed(f"seed {cfg.seed}: training failed on its Ray worker ({result['error']})")
+        _wrote(cfg, install_files(result["files"], out, cfg.seed), result["info"], prefix=f"[seed {cfg.seed}] ")
+
+    try:
+        run_tasks(ray_seed_task, tasks, jobs=jobs, backend="ray", address=args.address, on_result=on_result,
+                  describe=lambda t: f"seed {t[0]['seed']}")
+    except WorkerDied as exc:
+        raise RunFailed(str(exc)) from None
+
+
+#: --backend names (local: child processes, :func:`run_local`; ray: Ray tasks, :func:`run_ray`)
+BACKENDS = ("local", "ray")
+
+
+def run_seeds(args: argparse.Namespace, cfgs: list[AgentConfig], out: Path) -> list[Path]:
     """Train every seed (validated by the caller) on ``args.backend``; write default_seed.txt."""
     from .deploy import DEFAULT_SEED_FILE, seed_dir
 
+    seeds = [c.seed for c in cfgs]
     jobs = args.jobs or min(len(seeds), os.cpu_count() or 1)
-    commands = {s: child_argv(args, s, progress=not args.no_progress and jobs == 1) for s in seeds}
-    BACKENDS[args.backend](commands, jobs)
+    commands = {s: child_argv(args, s, progress=not args.no_progress and jobs == 1 and args.backend == "local")
+                for s in seeds}
+    if args.backend == "ray":
+        run_ray(args, cfgs, commands, jobs, out)
+    else:
+        run_local(commands, jobs)
     if not (out / DEFAULT_SEED_FILE).exists():
         (out / DEFAULT_SEED_FILE).write_text(f"{seeds[0]}\n")
     return [seed_dir(out, s) for s in seeds]
@@ -515,6 +593,15 @@ def run(argv: Sequence[str] | None = None) -> list[Path]:
     args = build_parser().parse_args(argv)
     if args.backend not in BACKENDS:
         raise ConfigError(f"--backend {args.backend!r}: allowed: {', '.join(BACKENDS)}")
+    if args.address is not None and args.backend != "ray":
+        raise ConfigError("--address: only with --backend ray")
+    if args.backend == "ray":
+        if args.seeds is None:
+            raise ConfigError("--backend ray: only with --seeds")
+        if importlib.util.find_spec("ray") is None:  # one line before anything is trained
+            from ..parallel import RAY_MISSING
+
+            raise ConfigError(f"--backend ray: {RAY_MISSING}")
     if args.jobs is not None and not 1 <= args.jobs <= 256:
         raise ConfigError(f"--jobs {args.jobs}: allowed 1..256")
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None
@@ -522,10 +609,10 @@ def run(argv: Sequence[str] | None = None) -> list[Path]:
     from .deploy import AGENTS_DIR
 
     out = check_out(args.out) if args.out is not None else AGENTS_DIR / cfgs[0].name
-    if seeds is not None and len(seeds) > 1:
+    if seeds is not None and (len(seeds) > 1 or args.backend == "ray"):
         for s in seeds:  # fail now, not in a child, when the folder cannot be written
             shutil.rmtree(make_staging(out, s))
-        return run_seeds(args, seeds, out)
+        return run_seeds(args, cfgs, out)
     command = "python -m smc_gym.train " + shlex.join(child_argv(args, cfgs[0].seed, not args.no_progress)
                                                       if seeds else [a for a in argv if a != _CHILD_FLAG])
     return [train_seed(cfgs[0], out, command, progress=not args.no_progress, write_default=not args.child_of_seeds)]
