@@ -14,11 +14,12 @@ from collections.abc import Sequence
 #: subcommand -> (module whose ``main(argv) -> int`` runs it, one-line summary)
 COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("smc_gym.evaluate", "run every policy on every scenario and write the leaderboard"),
-    "train": ("smc_gym.train", "train an RL agent (PPO, SAC, residual) with stable-baselines3"),
+    "train": ("smc_gym.train", "train an RL agent (PPO, SAC, TD3, residual) with stable-baselines3"),
     "bench": ("smc_gym.bench", "measure speed against Gymnasium's own environments"),
     "tune": ("smc_gym.tune", "tune a controller's gains"),
     "robustness": ("smc_gym.robustness", "sweep scenario parameters and measure each policy"),
     "paper-fit": ("smc_gym.paper_fit", "search the setting under which the paper's Table 1 is reproduced"),
+    "tune-agent": ("smc_gym.tune_agent", "search an RL agent's hyperparameters (Optuna)"),
 }
 
 PROG = "smc-gym"

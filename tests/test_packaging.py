@@ -195,7 +195,7 @@ def test_cli_help_lists_every_command(capsys):
 
     assert cli.main(["--help"]) == 0
     out = capsys.readouterr().out
-    for name in ("evaluate", "train", "bench", "tune", "robustness", "paper-fit"):
+    for name in ("evaluate", "train", "bench", "tune", "robustness", "paper-fit", "tune-agent"):
         assert f"\n  {name} " in out
 
 

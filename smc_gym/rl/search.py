@@ -221,6 +221,8 @@ def load_search_space(name_or_path: str | Path, base: AgentConfig | None = None)
     algo = data.get("algo")
     if algo not in ALGOS:
         raise ConfigError(f"{where}: algo={algo!r}: allowed: {', '.join(ALGOS)}")
+    if base is not None and base.algo != algo:
+        raise ConfigError(f"{where}: algo={algo!r}, but the starting config is for {base.algo!r}")
     params = data.get("params")
     if not isinstance(params, dict) or not params:
         raise ConfigError(f"{where}: params: expected a non-empty mapping of config key -> distribution")
@@ -239,8 +241,6 @@ def load_search_space(name_or_path: str | Path, base: AgentConfig | None = None)
 
 def check_against(space: SearchSpace, base: AgentConfig, where: str) -> None:
     """ConfigError unless ``space`` fits ``base`` (see :func:`load_search_space`)."""
-    if base.algo != space.algo:
-        raise ConfigError(f"{where}: algo={space.algo!r}, but the starting config is for {base.algo!r}")
     for d in space.dims:
         for v in _samples(d):
             try:
