@@ -431,6 +431,8 @@ def test_a_dead_seed_process_fails_the_run_and_stops_the_others(tmp_path):
     (["--seeds", "0,1", "--seed", "3"], "not allowed with argument"),
     (["--seeds", "0,1", "--backend", "slurm"], "--backend 'slurm': allowed: local"),
     (["--seeds", "0,1", "--jobs", "0"], "--jobs 0"),
+    (["--backend", "ray"], "--backend ray: only with --seeds"),
+    (["--seeds", "0,1", "--address", "auto"], "--address: only with --backend ray"),
 ])
 def test_bad_seeds_exit_2(tmp_path, capsys, args, match):
     _bad(tmp_path, capsys, ["--algo", "sac", *args], match)
@@ -443,3 +445,63 @@ def test_child_command_keeps_the_flags_as_given():
     args = train_mod.build_parser().parse_args(["--algo", "ppo", "--out", "runs/ppo", "--timesteps", "9"])
     assert train_mod.child_argv(args, 4, progress=True) == ["--algo", "ppo", "--timesteps", "9", "--seed", "4",
                                                             "--out", "runs/ppo"]
+
+
+# --- the Ray backend ---------------------------------------------------------------------------------
+def _curve_without_wall_time(seed_folder):
+    lines = (seed_folder / "learning_curve.csv").read_text().splitlines()
+    return [[c for i, c in enumerate(line.split(",")) if i != 1] for line in lines]
+
+
+def test_ray_backend_writes_the_local_backends_seed_folders(tmp_path, capsys):
+    ray = pytest.importorskip("ray")
+    cfg = _write(tmp_path / "ppo.yaml", TINY["ppo"])
+    args = ["--algo", "ppo", "--config", str(cfg), "--seeds", "0,1", "--jobs", "2", "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "local")]) == 0
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert main([*args, "--backend", "ray", "--out", str(tmp_path / "ray")]) == 0
+    finally:
+        ray.shutdown()
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    assert sorted(p.name for p in remote.iterdir()) == sorted(p.name for p in local.iterdir())
+    assert (remote / "default_seed.txt").read_text() == "0\n"
+    for k in (0, 1):
+        a, b = local / f"seed-{k}", remote / f"seed-{k}"
+        assert sorted(p.name for p in b.iterdir()) == sorted(p.name for p in a.iterdir())
+        for name in ("actor.safetensors", "normalization.json", "agent.json", "config.yaml", "seed.txt"):
+            assert (b / name).read_bytes() == (a / name).read_bytes(), name  # same weights for the same seed
+        assert (b / "command.txt").read_text() == (a / "command.txt").read_text().replace(str(local), str(remote))
+        assert (a / "learning_curve.csv").read_text().splitlines()[0].split(",")[1] == "wall_time_s"
+        assert _curve_without_wall_time(b) == _curve_without_wall_time(a)
+    assert (remote / "seed-0" / "actor.safetensors").read_bytes() != (remote / "seed-1" / "actor.safetensors").read_bytes()
+    env = gym.make("TwoLinkTracking-v0", horizon=0.05)
+    assert load_agent(remote, env, seed=1).train_seed == 1
+    assert "[seed 1] wrote " in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["local", "ppo.yaml", "ray"]  # no staging left
+
+
+def test_a_failed_ray_seed_is_named_and_the_finished_ones_stay(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("ray")
+    import smc_gym.parallel as parallel
+
+    def fake_run_tasks(fn, items, *, on_result, **kwargs):  # seed 3 trains (in this process), seed 4 fails
+        on_result(0, fn(items[0]))
+        on_result(1, {"error": "ValueError: boom"})
+
+    monkeypatch.setattr(parallel, "run_tasks", fake_run_tasks)
+    cfg = _write(tmp_path / "ppo.yaml", TINY["ppo"])
+    out = tmp_path / "agent"
+    assert main(["--algo", "ppo", "--config", str(cfg), "--seeds", "3,4", "--backend", "ray", "--out", str(out),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "error: seed 4: training failed on its Ray worker (ValueError: boom)"
+    assert sorted(p.name for p in out.iterdir()) == ["seed-3"]
+    assert (out / "seed-3" / "seed.txt").read_text() == "3\n"
+    assert sorted(OUTPUT_FILES) == sorted(set(OUTPUT_FILES) & {p.name for p in (out / "seed-3").iterdir()})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["agent", "ppo.yaml"]
+
+
+def test_ray_backend_without_ray_exits_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # importlib.util.find_spec("ray") is None now
+    _bad(tmp_path, capsys, ["--algo", "ppo", "--seeds", "0,1", "--backend", "ray"], 'pip install "smc-gym[ray]"')
