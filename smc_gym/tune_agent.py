@@ -9,7 +9,8 @@ on the same ``--out`` resumes and adds ``--trials`` trials; the budget, evaluati
 the same), trial 0 = the starting config itself, so the study measures the default at the same budget.
 
 Each trial trains the sampled config with training seed ``--seed`` for ``--timesteps`` control periods
-(``--evaluations`` tracking evaluations spread over them). Objective: the deployed agent's best
+(``--evaluations`` tracking evaluations spread over them); ``--timeout S`` starts no trial after S
+seconds (a study sized by wall time: ``--trials`` large, ``--timeout`` the time there is). Objective: the deployed agent's best
 evaluation, i.e. the mean RMSE [deg] on the config's first evaluation scenario (case1 for the shipped
 configs) of the model ``smc_gym.train`` would ship. After each evaluation the best-so-far score is
 reported and Optuna's MedianPruner (from 5 completed trials, after the first ``--evaluations``/3
@@ -67,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="sampler seed and the trials' training seed (default 0)")
     p.add_argument("--out", required=True, help="output folder (study.db, trials.csv, best.yaml, figures)")
     p.add_argument("--jobs", type=int, default=1, help="trials trained at once (default 1)")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="[s] start no trial after S seconds of this run (the running ones finish); default: none")
     add_backend_arguments(p)
     p.add_argument("--no-prune", action="store_true", help="never prune a trial")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -85,6 +88,8 @@ def _check_args(args) -> None:
         raise ConfigError(f"--seed {args.seed}: allowed 0..4294967295")
     if not 1 <= args.jobs <= 256:
         raise ConfigError(f"--jobs {args.jobs}: allowed 1..256")
+    if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise ConfigError(f"--timeout {args.timeout}: expected a finite number of seconds > 0")
     if args.backend == "local" and args.address is not None:
         raise ConfigError("--address: only with --backend ray")
     if args.backend == "ray":
@@ -202,7 +207,7 @@ def run_search(args, base, space, out: Path, on_trial=None):
     remaining, batch, t0 = args.trials, [], time.perf_counter()
     try:
         with session(args.backend, args.jobs, args.address):
-            while remaining > 0:
+            while remaining > 0 and (args.timeout is None or time.perf_counter() - t0 < args.timeout):
                 _ask(study, base, space, args, min(args.jobs, remaining), batch)
                 tasks = _tasks(study, base, space, args, batch)
                 results = run_tasks(run_trial, tasks, jobs=args.jobs, backend=args.backend, address=args.address,

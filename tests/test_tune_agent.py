@@ -158,6 +158,7 @@ def test_bad_search_space_file_level_exits_2(files, tmp_path, capsys, change, ma
     (["--jobs", "0"], "--jobs 0"),
     (["--address", "auto"], "--address: only with --backend ray"),
     (["--backend", "slurm"], "--backend"),
+    (["--timeout", "0"], "--timeout 0.0: expected a finite number of seconds > 0"),
 ])
 def test_bad_flags_exit_2(files, tmp_path, capsys, extra, match):
     assert _run(files, tmp_path / "never", 1, extra) == 2
