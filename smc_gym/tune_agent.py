@@ -328,21 +328,28 @@ def write_outputs(study, base, space, out: Path, figures: bool = True) -> list[s
 
 # --- the CLI ---------------------------------------------------------------------------------------------
 def _progress(args, total: int):
-    if args.no_progress:
-        return None, None
-    from tqdm import tqdm
+    """(tqdm bar or None, on_trial): a line per finished trial on stderr, under the bar unless --no-progress."""
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=f"tune {args.algo}", unit="trial", file=sys.stderr, dynamic_ncols=True)
+        bar = tqdm(total=total, desc=f"tune {args.algo}", unit="trial", file=sys.stderr, dynamic_ncols=True)
     best = [math.inf]
 
     def on_trial(t) -> None:
-        v = t.user_attrs.get("rmse_deg")
+        ua = t.user_attrs
+        v = ua.get("rmse_deg")
         if t.state.name == "COMPLETE" and v is not None:
             best[0] = min(best[0], v)
+        line = (f"trial {t.number}: {t.state.name.lower()}" + ("" if v is None else f", {v:.4g} deg")
+                + (f", {ua['wall_s']} s" if "wall_s" in ua else "") + (f" ({ua['reason']})" if ua.get("reason") else "")
+                + f"; best {best[0]:.4g} deg")
+        if bar is None:
+            print(line, file=sys.stderr, flush=True)
+            return
         bar.update(1)
         bar.set_postfix_str(f"best {best[0]:.4g} deg")
-        bar.write(f"trial {t.number}: {t.state.name.lower()} {'' if v is None else f'{v:.4g} deg'} "
-                  f"{t.user_attrs.get('reason', '')} {t.user_attrs.get('wall_s', '')} s".rstrip(), file=sys.stderr)
+        bar.write(line, file=sys.stderr)
 
     return bar, on_trial
 

@@ -183,3 +183,21 @@ def test_shipped_search_spaces_fit_the_shipped_configs():
     for algo in ("ppo", "sac", "td3"):
         space = load_search_space(algo, load_agent_config(algo))
         assert space.algo == algo and len(space.dims) >= 5
+
+
+def _without_wall_time(out):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in _rows(out)]
+
+
+def test_two_jobs_on_ray_give_the_two_local_processes_trials(files, tmp_path):
+    ray = pytest.importorskip("ray")
+    assert _run(files, tmp_path / "local", 3, ["--jobs", "2"]) == 0
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert _run(files, tmp_path / "ray", 3, ["--jobs", "2", "--backend", "ray"]) == 0
+    finally:
+        ray.shutdown()
+    local = _without_wall_time(tmp_path / "local")
+    assert [r["number"] for r in local] == ["0", "1", "2"] and all(r["state"] == "COMPLETE" for r in local)
+    assert len({r["hyperparams.learning_rate"] for r in local}) == 3
+    assert _without_wall_time(tmp_path / "ray") == local
