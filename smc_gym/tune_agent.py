@@ -112,8 +112,6 @@ def _prepare(args):
     base = load_agent_config(args.config or args.algo)
     if base.algo != args.algo:
         raise ConfigError(f"--algo {args.algo}: config {args.config} is for algo {base.algo!r}")
-    if base.residual:
-        raise ConfigError(f"--config {args.config}: residual agents are not searched yet (pure RL only)")
     space = load_search_space(args.space or args.algo, base)
     out = check_out_dir(args.out, [*TARGETS, "study.db"])
     try:

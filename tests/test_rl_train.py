@@ -490,9 +490,10 @@ def test_a_failed_ray_seed_is_named_and_the_finished_ones_stay(tmp_path, capsys,
         on_result(1, {"error": "ValueError: boom"})
 
     monkeypatch.setattr(parallel, "run_tasks", fake_run_tasks)
+    monkeypatch.chdir(tmp_path)  # a relative --out
     cfg = _write(tmp_path / "ppo.yaml", TINY["ppo"])
     out = tmp_path / "agent"
-    assert main(["--algo", "ppo", "--config", str(cfg), "--seeds", "3,4", "--backend", "ray", "--out", str(out),
+    assert main(["--algo", "ppo", "--config", str(cfg), "--seeds", "3,4", "--backend", "ray", "--out", "agent",
                  "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1] == "error: seed 4: training failed on its Ray worker (ValueError: boom)"

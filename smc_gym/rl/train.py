@@ -532,9 +532,10 @@ def install_files(files: dict[str, bytes], out: Path, seed: int) -> Path:
     """Write a seed folder's ``files`` into a staging folder beside ``out`` and install it (all or nothing)."""
     tmp = make_staging(out, seed)
     try:
+        root = tmp.resolve()
         for rel, data in files.items():
             path = tmp / rel
-            if tmp not in path.resolve().parents:
+            if root not in path.resolve().parents:
                 raise RuntimeError(f"seed {seed}: file name {rel!r} outside its folder")
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(data)
