@@ -45,7 +45,7 @@ DISTRIBUTIONS = ("categorical", "uniform", "loguniform", "int")
 #: fields whose change would change the objective or the budget, not the agent
 FIXED = ("algo", "scenario", "seed", "n_timesteps", "eval_freq", "eval_scenarios", "eval_horizon", "best_by",
          "description", "policy", "residual")
-FAILED_SCORE = 1000.0  #: [deg] the score reported for an evaluation whose episode failed (inf is not reportable)
+FAILED_SCORE = 1000.0  #: [deg] the score of an evaluation whose episode failed (inf is not reportable), and the cap of any
 
 
 @dataclass(frozen=True)
@@ -300,7 +300,7 @@ def run_trial(task: TrialTask) -> dict[str, Any]:
     pruned = [False]
 
     def on_eval(row: dict[str, Any]) -> bool:
-        score = row["score"] if math.isfinite(row["score"]) else FAILED_SCORE
+        score = min(row["score"], FAILED_SCORE) if math.isfinite(row["score"]) else FAILED_SCORE
         best[0] = min(best[0], score)
         n = len(rows_seen) + 1
         rows_seen.append(row)
@@ -319,6 +319,6 @@ def run_trial(task: TrialTask) -> dict[str, Any]:
         return {"error": " ".join(f"{type(exc).__name__}: {exc}".split())[:300]}
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return {"score": float(min(best[0], FAILED_SCORE)), "pruned": pruned[0], "best_timesteps": info["best_timesteps"],
+    return {"score": float(best[0]), "pruned": pruned[0], "best_timesteps": info["best_timesteps"],
             "control_periods": info["control_periods_trained"], "wall_s": info["wall_time_s"],
             "evaluations": len(rows_seen)}
