@@ -112,6 +112,15 @@ def test_median_pruner_stops_a_trial_worse_than_the_others(tmp_path, prune):
     assert sorted(reported) == list(range(1, result["evaluations"] + 1))
 
 
+def test_the_last_evaluation_never_prunes(tmp_path):
+    cfg = AgentConfig.from_dict({**BASE, "n_timesteps": 128, "eval_freq": 128})  # one evaluation, at the end
+    _study, trial = _study_with_a_good_trial(tmp_path, 1)
+    task = TrialTask(storage_url(tmp_path), "s", trial._trial_id, trial.number, cfg.to_dict(), n_startup_trials=1,
+                     n_warmup_steps=0)
+    result = search_mod.run_trial(task)
+    assert result["evaluations"] == 1 and result["pruned"] is False and result["score"] > 0
+
+
 @pytest.mark.parametrize("params,match", [
     ({"hyperparams.gamma": {"type": "normal", "low": 0.9, "high": 0.99}}, "type='normal': allowed"),
     ({"hyperparams.gamma": {"type": "uniform", "low": 0.99, "high": 0.9}}, "expected low < high"),
@@ -201,3 +210,21 @@ def test_two_jobs_on_ray_give_the_two_local_processes_trials(files, tmp_path):
     assert [r["number"] for r in local] == ["0", "1", "2"] and all(r["state"] == "COMPLETE" for r in local)
     assert len({r["hyperparams.learning_rate"] for r in local}) == 3
     assert _without_wall_time(tmp_path / "ray") == local
+
+
+def test_a_residual_starting_config_is_searched(tmp_path):
+    base = _write(tmp_path / "residual.yaml", {
+        "algo": "sac", "residual": "proposed", "beta": 0.05, "scenario": "case1", "train_horizon": 0.1,
+        "n_timesteps": 200, "eval_freq": 100, "eval_horizon": 0.03, "observation": "errors",
+        "policy_kwargs": {"net_arch": [8, 8], "activation_fn": "relu"},
+        "hyperparams": {"learning_starts": 20, "batch_size": 16, "buffer_size": 500}})
+    space = _write(tmp_path / "space.yaml", {"algo": "sac", "params": {
+        "beta": {"type": "uniform", "low": 0.01, "high": 0.1},
+        "hyperparams.tau": {"type": "loguniform", "low": 1e-3, "high": 5e-2}}})
+    out = tmp_path / "study"
+    assert main(["--algo", "sac", "--config", str(base), "--space", str(space), "--trials", "2", "--timesteps", "200",
+                 "--evaluations", "2", "--out", str(out), "--no-progress"]) == 0
+    rows = _rows(out)
+    assert [r["state"] for r in rows] == ["COMPLETE", "COMPLETE"] and float(rows[0]["beta"]) == 0.05
+    cfg = load_agent_config(out / "best.yaml")
+    assert cfg.residual == "proposed" and cfg.beta == float(min(rows, key=lambda r: float(r["rmse_deg"]))["beta"])

@@ -305,7 +305,7 @@ def run_trial(task: TrialTask) -> dict[str, Any]:
         n = len(rows_seen) + 1
         rows_seen.append(row)
         trial.report(best[0], n)
-        if trial.should_prune():
+        if row["timesteps"] < cfg.n_timesteps and trial.should_prune():  # the last evaluation: nothing left to save
             pruned[0] = True
             return False
         return True
