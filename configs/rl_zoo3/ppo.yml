@@ -8,21 +8,21 @@
 TwoLinkTracking-v0:
   env_kwargs:
     scenario: case1
-    horizon: 1.0                  # [s] training episodes of 1,000 control periods (100 decisions)
+    horizon: 1.0                  # [s] training episodes of 1,000 control periods (50 decisions)
   env_wrapper:
-    - smc_gym.rl.residual.ResidualWrapper: {beta: 0.2, action_repeat: 10}   # a = clip(0.2 a_rl), held 10 ms
+    - smc_gym.rl.residual.ResidualWrapper: {beta: 0.2, action_repeat: 20}   # a = clip(0.2 a_rl), held 20 ms
     - gymnasium.wrappers.ClipReward: {min_reward: -1000.0}
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_envs: 8
-  n_timesteps: !!float 2e6        # decisions (20,000,000 control periods)
+  n_timesteps: !!float 1e6        # decisions (20,000,000 control periods)
   policy: MlpPolicy
-  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)"
-  learning_rate: !!float 3e-4
-  n_steps: 256                    # decisions per env per rollout (2,048 per update)
+  policy_kwargs: "dict(net_arch=[128, 128], activation_fn=nn.Tanh, log_std_init=-1.1369080234829132)"
+  learning_rate: !!float 5.662033057802246e-4
+  n_steps: 128                    # decisions per env per rollout (1,024 per update)
   batch_size: 256
-  n_epochs: 10
+  n_epochs: 5
   gamma: 0.95
-  gae_lambda: 0.9
+  gae_lambda: 0.98
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
