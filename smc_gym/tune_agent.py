@@ -13,9 +13,9 @@ Each trial trains the sampled config with training seed ``--seed`` for ``--times
 seconds (a study sized by wall time: ``--trials`` large, ``--timeout`` the time there is). Objective: the deployed agent's best
 evaluation, i.e. the mean RMSE [deg] on the config's first evaluation scenario (case1 for the shipped
 configs) of the model ``smc_gym.train`` would ship. After each evaluation the best-so-far score is
-reported and Optuna's MedianPruner (from 5 completed trials, after the first ``--evaluations``/3
-evaluations; ``--no-prune``: never) stops a trial worse than the median of the earlier ones at the same
-evaluation. ``--jobs J`` trains J trials at once (local processes, or Ray tasks with ``--backend ray``;
+reported and Optuna's MedianPruner (once 5 trials completed, from evaluation max(1, ``--evaluations`` // 3)
+on, never at the last one; ``--no-prune``: never) stops a trial worse than the median of the earlier ones
+at the same evaluation. ``--jobs J`` trains J trials at once (local processes, or Ray tasks with ``--backend ray``;
 workers report to ``DIR/study.db``, so on a Ray cluster DIR must be on a file system every node sees).
 
 Outputs in DIR: trials.csv (one row per trial: number, state, score, its evaluations, wall time, reason,
