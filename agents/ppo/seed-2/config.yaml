@@ -6,9 +6,9 @@ include_base_action: true
 observation: full
 scenario: case1
 train_horizon: 1.0
-action_repeat: 10
+action_repeat: 20
 train_time_shifts: 8
-n_timesteps: 20000000
+n_timesteps: 8000000
 n_envs: 8
 seed: 2
 normalize: true
@@ -23,18 +23,18 @@ best_by: first
 policy: MlpPolicy
 policy_kwargs:
   net_arch:
-  - 64
-  - 64
+  - 128
+  - 128
   activation_fn: tanh
-  log_std_init: -1.0
+  log_std_init: -1.1369080234829132
   ortho_init: null
 hyperparams:
-  learning_rate: 0.0003
-  n_steps: 256
+  learning_rate: 0.0005662033057802246
+  n_steps: 128
   batch_size: 256
-  n_epochs: 10
+  n_epochs: 5
   gamma: 0.95
-  gae_lambda: 0.9
+  gae_lambda: 0.98
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
