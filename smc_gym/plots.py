@@ -369,16 +369,18 @@ def prepare(names: Sequence[str]) -> dict[str, str]:
 
 def draw(tasks: Sequence[tuple], jobs: int = 1) -> list[str]:
     """Run the drawing tasks ``(fn, args)`` (each ``fn(*args, written)``) and return the file names
-    written (sorted). ``jobs`` > 1 draws them in that many forked processes (the files do not depend on it)."""
+    written (sorted). ``jobs`` > 1 draws them in that many forked processes through
+    :func:`smc_gym.parallel.run_tasks` (a dead worker is an error, signals stop them; the files do not
+    depend on ``jobs``)."""
+    from .parallel import run_tasks
+
     _TASKS[:] = list(tasks)
     try:
-        if jobs <= 1:
+        if jobs <= 1 or len(_TASKS) <= 1:
             parts = [_run_task(i) for i in range(len(_TASKS))]
-        else:
-            import multiprocessing
-
-            with multiprocessing.get_context("fork").Pool(min(jobs, len(_TASKS))) as pool:
-                parts = pool.map(_run_task, range(len(_TASKS)), chunksize=1)
+        else:  # forked workers inherit _TASKS
+            parts = run_tasks(_run_task, list(range(len(_TASKS))), jobs=min(jobs, len(_TASKS)), progress=False,
+                              describe=lambda i: f"figure task {i}", desc="figures", start_method="fork")
     finally:
         _TASKS.clear()
     return sorted(name for part in parts for name in part)

@@ -207,3 +207,15 @@ def test_a_sigterm_whose_first_raise_is_dropped_still_ends_the_run(tmp_path):
     assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
     assert proc.stderr.strip().splitlines()[-1] == "terminated by SIGTERM"
     assert time.monotonic() - t0 < 40
+
+
+def test_a_run_with_figures_in_worker_processes_prints_nothing(tmp_path):
+    # the figure workers are stopped at the end of the run: that must not print a traceback (it did when they
+    # were a multiprocessing.Pool, whose terminate() sent them SIGTERM into the evaluator's inherited handler)
+    for k in range(3):
+        proc = subprocess.run([sys.executable, "-m", "smc_gym.evaluate", "--scenarios", "case1", "--controllers",
+                               "proposed,pid", "--horizon", "0.05", "--jobs", "2", "--quiet", "--out",
+                               str(tmp_path / f"out{k}")], capture_output=True, text=True, timeout=300, check=False)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stderr == "", proc.stderr
+        assert any((tmp_path / f"out{k}" / "figures").iterdir())
