@@ -1,0 +1,106 @@
+"""Keep the README's generated blocks current: ``python -m smc_gym.readme [--check]``.
+
+Two blocks of README.md are generated, each between HTML comment markers:
+
+- ``<!-- leaderboard-table:begin -->`` ... ``end``: one row per policy (in case1's rank order), one column
+  per scenario, the mean RMSE [deg] and the rank on that scenario, read from leaderboard/leaderboard.md
+  (``python -m smc_gym.evaluate`` writes it); an agent's cell is its mean over training seeds;
+- ``<!-- bench:begin -->`` ... ``end``: leaderboard/bench.md (``python -m smc_gym.bench``) without its
+  title.
+
+The prose around them is written by hand. ``--check`` writes nothing and exits 1 when a block differs
+from what its source gives (the tests run it), 0 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+__all__ = ["SCENARIO_ORDER", "bench_block", "leaderboard_table", "main", "update"]
+
+#: the columns of the summary table, in this order (scenarios absent from leaderboard.md are left out)
+SCENARIO_ORDER = ("case1", "case2", "light-arm", "mismatch", "randomized", "table1-radians", "initial-conditions")
+_NOT_SCENARIOS = {"Tuned at equal effort", "Paper check", "Figures"}
+
+
+def _ranked_tables(text: str) -> dict[str, dict[str, tuple[int, str]]]:
+    """{scenario: {policy: (rank, mean RMSE cell)}} from leaderboard.md's ranked tables."""
+    out = {}
+    for sec in re.split(r"^## ", text, flags=re.M)[1:]:
+        name = sec.splitlines()[0].strip()
+        if name in _NOT_SCENARIOS:
+            continue
+        table = {}
+        for line in sec.splitlines():
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if line.startswith("| ") and len(cells) >= 3 and cells[0].isdigit():
+                table[cells[1]] = (int(cells[0]), cells[2])
+        if table:
+            out[name] = table
+    return out
+
+
+def leaderboard_table(text: str) -> str:
+    """The README's summary table from the text of leaderboard.md."""
+    scen = _ranked_tables(text)
+    if "case1" not in scen:
+        raise ValueError("leaderboard.md has no ranked case1 table")
+    cols = [s for s in SCENARIO_ORDER if s in scen]
+    lines = ["| controller | " + " | ".join(cols) + " |", "| --- | " + " | ".join("---:" for _ in cols) + " |"]
+    for name in sorted(scen["case1"], key=lambda c: scen["case1"][c][0]):
+        cells = []
+        for s in cols:
+            r = scen[s].get(name)
+            cells.append("-" if r is None else f"{r[1].split(' [')[0].split(' ±')[0]} ({r[0]})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def bench_block(text: str) -> str:
+    """bench.md without its title line."""
+    return "\n".join(line for line in text.strip().splitlines() if not line.startswith("# ")).strip()
+
+
+def _replace(readme: str, marker: str, body: str) -> str:
+    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), flags=re.S)
+    if len(pattern.findall(readme)) != 1:
+        raise ValueError(f"README.md: expected one {begin} ... {end} block")
+    return pattern.sub(lambda _m: f"{begin}\n{body}\n{end}", readme)
+
+
+def update(root: Path) -> tuple[str, str]:
+    """(current README text, README text with both blocks regenerated) of the checkout at ``root``."""
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    new = _replace(readme, "leaderboard-table", leaderboard_table((root / "leaderboard" / "leaderboard.md").read_text()))
+    new = _replace(new, "bench", bench_block((root / "leaderboard" / "bench.md").read_text()))
+    return readme, new
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m smc_gym.readme", description=__doc__.splitlines()[0])
+    p.add_argument("--root", default=".", help="the checkout (default: the current folder)")
+    p.add_argument("--check", action="store_true", help="write nothing; exit 1 if a block is out of date")
+    args = p.parse_args(argv)
+    root = Path(args.root)
+    try:
+        old, new = update(root)
+    except (OSError, ValueError) as exc:
+        print(f"python -m smc_gym.readme: error: {exc}", file=sys.stderr)
+        return 2
+    if args.check:
+        if old != new:
+            print("README.md: a generated block is out of date; run python -m smc_gym.readme", file=sys.stderr)
+            return 1
+        return 0
+    if old != new:
+        tmp = root / "README.md.tmp"
+        tmp.write_text(new, encoding="utf-8")
+        tmp.replace(root / "README.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

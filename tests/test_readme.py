@@ -1,0 +1,63 @@
+"""The README's generated blocks (python -m smc_gym.readme): built from leaderboard.md and bench.md, and
+current in this checkout."""
+import shutil
+from pathlib import Path
+
+import pytest
+
+from smc_gym import readme
+
+ROOT = Path(__file__).resolve().parents[1]
+
+LEADERBOARD = """# smc-gym leaderboard
+
+## case1
+
+| rank | controller | mean RMSE [deg] | RMSE j1 [deg] |
+| ---: | --- | ---: | ---: |
+| 1 | b | 0.5000 | 0.4 |
+| 2 | ag | 1.6773 [1.4928, 1.8157] (3 seeds) | 1.7 ± 0.4 |
+
+## light-arm
+
+| rank | controller | mean RMSE [deg] | RMSE j1 [deg] |
+| ---: | --- | ---: | ---: |
+| 1 | ag | 0.9000 [0.8, 1.0] (3 seeds) | 1.0 ± 0.1 |
+| 2 | b | 2.0000 | 2.0 |
+
+## Tuned at equal effort
+
+| rank | controller | mean RMSE [deg] |
+| ---: | --- | ---: |
+| 1 | b | 9.0 |
+"""
+
+
+def test_the_table_has_a_row_per_policy_in_case1_order_and_a_column_per_scenario():
+    lines = readme.leaderboard_table(LEADERBOARD).splitlines()
+    assert lines[0] == "| controller | case1 | light-arm |"
+    assert lines[2:] == ["| b | 0.5000 (1) | 2.0000 (2) |", "| ag | 1.6773 (2) | 0.9000 (1) |"]
+
+
+def test_a_leaderboard_without_case1_is_refused():
+    with pytest.raises(ValueError, match="case1"):
+        readme.leaderboard_table(LEADERBOARD.replace("## case1", "## other"))
+
+
+def test_this_checkouts_readme_is_current():
+    old, new = readme.update(ROOT)
+    assert old == new, "README.md is out of date: run python -m smc_gym.readme"
+
+
+def test_check_fails_on_a_stale_block_and_the_update_fixes_it(tmp_path):
+    (tmp_path / "leaderboard").mkdir()
+    for name in ("leaderboard.md", "bench.md"):
+        shutil.copy(ROOT / "leaderboard" / name, tmp_path / "leaderboard" / name)
+    text = (ROOT / "README.md").read_text()
+    (tmp_path / "README.md").write_text(text.replace("| proposed-tuned | ", "| proposed-tuned | 9", 1))
+    assert readme.main(["--root", str(tmp_path), "--check"]) == 1
+    assert readme.main(["--root", str(tmp_path)]) == 0
+    assert readme.main(["--root", str(tmp_path), "--check"]) == 0
+    assert (tmp_path / "README.md").read_text() == text
+    (tmp_path / "README.md").write_text("no markers")
+    assert readme.main(["--root", str(tmp_path), "--check"]) == 2
