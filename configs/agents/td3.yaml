@@ -1,6 +1,7 @@
-# Pure TD3 on case1 (no base policy), set up like configs/agents/sac.yaml (same env, training aids and
-# budget); TD3's own settings are SB3's defaults except the discount and the update ratio.
-#   python -m smc_gym.train --algo td3            # -> agents/td3/seed-0/
+# Pure TD3 on case1 (no base policy), set up like configs/agents/sac.yaml (same env and training aids; a
+# third of its budget, what one session's two cores allowed for three seeds); TD3's own settings are SB3's
+# defaults except the discount and the update ratio.
+#   python -m smc_gym.train --algo td3 --seeds 0,1,2   # -> agents/td3/seed-0..2/
 description: "TD3 from scratch on case1; a = clip(beta a_rl): torques up to beta * tau_max = 200 N m"
 algo: td3
 residual: null
@@ -10,7 +11,7 @@ scenario: case1
 train_horizon: 1.0          # [s] training episodes of 1,000 steps (evaluation: the full 10 s scenario) ...
 train_time_shifts: 4        # ... env i starting the reference i/4 of its period later: the 4 envs cover the cycle
 action_repeat: 10           # training only: the action is held 10 control periods (10 ms); deployed: every 1 ms
-n_timesteps: 3000000        # control periods (300,000 TD3 decisions)
+n_timesteps: 1000000        # control periods (100,000 TD3 decisions): a third of sac's, for compute
 n_envs: 4
 seed: 0
 normalize: true             # VecNormalize on observations, saved as normalization.json and used when deployed

@@ -13,7 +13,7 @@ TwoLinkTracking-v0:
     - gymnasium.wrappers.ClipReward: {min_reward: -1000.0}
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   n_envs: 4
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 1e5        # decisions (1,000,000 control periods)
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.ReLU)"
   learning_rate: !!float 1e-3
