@@ -70,14 +70,13 @@ class _Recorder:
         self.Q = np.empty((T, len(R), 2))
         self.V = None
         self.failure = [""] * N
-        self.terminated = np.zeros(N, bool)
-        self.active = np.ones(N, bool)
+        self.terminated = np.zeros(N, bool)  #: the row's episode ended early (failure)
 
     def record(self, k: int, action, state, info, terminated) -> None:
         # a row on its autoreset step has no step info (NEXT_STEP, as SyncVectorEnv): zeros, never reduced
         # (the row's episode ended with the step before); when every row is there, the keys are absent
         e, tau = info.get("tracking_error", 0.0), info.get("torque", 0.0)
-        ended = terminated & self.active
+        ended = terminated & ~self.terminated
         self.metrics.push(e, tau, action, ended)
         N = len(self.failure)
         self.E[k], self.TAU[k] = np.broadcast_to(e, (N, 2))[self.R], np.broadcast_to(tau, (N, 2))[self.R]
@@ -90,7 +89,6 @@ class _Recorder:
         for i in np.flatnonzero(ended):
             self.failure[i] = str(info["failure"][i])
         self.terminated |= ended
-        self.active &= ~ended
 
 
 def _episode(job: Job, T: int | None = None, n_steps=None):

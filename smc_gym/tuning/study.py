@@ -199,9 +199,14 @@ def _storage(path: Path):
     return storage
 
 
+def _study_db(out: str | Path) -> Path:
+    """The SQLite file of a study folder: ``<out>/study.db`` (absolute)."""
+    return Path(out).resolve() / "study.db"
+
+
 def storage_url(out: str | Path) -> str:
     """The Optuna storage of a study folder: SQLite ``<out>/study.db``."""
-    return f"sqlite:///{Path(out).resolve() / 'study.db'}"
+    return f"sqlite:///{_study_db(out)}"
 
 
 def seeded_study(out: str | Path, name: str, seed: int, n_existing: int | None = None, pruner=None, **tpe):
@@ -211,7 +216,7 @@ def seeded_study(out: str | Path, name: str, seed: int, n_existing: int | None =
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(storage=_storage(Path(out).resolve() / "study.db"), study_name=name, direction="minimize",
+    study = optuna.create_study(storage=_storage(_study_db(out)), study_name=name, direction="minimize",
                                 load_if_exists=True, pruner=pruner)
     n = len(study.trials) if n_existing is None else n_existing
     study.sampler = optuna.samplers.TPESampler(seed=seed + n, multivariate=True, constant_liar=True, **tpe)
