@@ -99,24 +99,30 @@ def _time_closed_loop(policy_name: str, vector: bool, plants: bool = False) -> f
 N_TRIALS = 65  #: the tuning row: the starting config and two batches of 32
 
 
+def _tuning_settings(out: Path):
+    from .tuning.study import TuneSettings
+
+    return TuneSettings("proposed", ("light-arm",), N_TRIALS, out, jobs=1, progress=False)
+
+
 def _time_tuning() -> float:
     import tempfile
 
-    from .tuning.study import TuneSettings, run_study
+    from .tuning.study import run_study
 
     with tempfile.TemporaryDirectory(prefix="smc-gym-bench-") as d:
         t = time.perf_counter()
-        run_study(TuneSettings("proposed", ("light-arm",), N_TRIALS, Path(d), jobs=1, progress=False))
+        run_study(_tuning_settings(Path(d)))
         return time.perf_counter() - t
 
 
 def _tuning_steps() -> int:
-    """Env-steps of the tuning row: trials x the scenario's seeds x its steps."""
+    """Env-steps of the tuning row: trials x the seeds the study runs light-arm with x its steps."""
     from .scenarios import load_scenario
-    from .tuning.study import DEFAULT_SEEDS
+    from .tuning.study import scenario_seeds
 
     sc = load_scenario("light-arm")
-    return N_TRIALS * int(sc.evaluation.seeds or DEFAULT_SEEDS) * round(sc.horizon / sc.dt)
+    return N_TRIALS * len(scenario_seeds(sc, _tuning_settings(Path(".")))) * round(sc.horizon / sc.dt)
 
 
 def _best_pair(ours, ref, repeats: int) -> tuple[float, float]:

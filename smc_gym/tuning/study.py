@@ -48,6 +48,7 @@ __all__ = [
     "check_settings",
     "open_study",
     "run_study",
+    "scenario_seeds",
     "seeded_study",
     "storage_url",
     "study_name",
@@ -172,7 +173,8 @@ def resolve_derived(config, scenario: Scenario):
     return config.with_overrides(**over)
 
 
-def _seeds(sc: Scenario, settings: TuneSettings) -> list[int]:
+def scenario_seeds(sc: Scenario, settings: TuneSettings) -> list[int]:
+    """The seeds a study runs scenario ``sc`` with: the override, else its evaluation seeds, else DEFAULT_SEEDS."""
     n = settings.seeds_of.get(sc.name) or sc.evaluation.seeds or DEFAULT_SEEDS
     return list(range(int(n)))
 
@@ -371,7 +373,7 @@ def run_study(settings: TuneSettings, on_trial: Callable[[Any], None] | None = N
     base, scenarios = check_settings(settings)
     base = resolve_derived(base, scenarios[0])
     space = search_space(base, per_joint=settings.per_joint, span=settings.span)
-    seeds = [_seeds(sc, settings) for sc in scenarios]
+    seeds = [scenario_seeds(sc, settings) for sc in scenarios]
     names = [sc.name for sc in scenarios]
     study = open_study(settings)
     _record_meta(study, settings, space)
