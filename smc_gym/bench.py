@@ -128,7 +128,7 @@ N_BATCHED = 257  #: the batched tuning row: the starting config and 8 NSGA-II ge
 
 
 def _tuning_settings(out: Path, trials: int = N_TRIALS, sampler: str = "tpe"):
-    from .tuning.study import TuneSettings
+    from .tuning.gains import TuneSettings
 
     return TuneSettings("proposed", ("light-arm",), trials, out, jobs=1, progress=False, sampler=sampler)
 
@@ -136,7 +136,7 @@ def _tuning_settings(out: Path, trials: int = N_TRIALS, sampler: str = "tpe"):
 def _time_tuning(trials: int = N_TRIALS, sampler: str = "tpe") -> float:
     import tempfile
 
-    from .tuning.study import run_study
+    from .tuning.gains import run_study
 
     with tempfile.TemporaryDirectory(prefix="smc-gym-bench-") as d:
         t = time.perf_counter()
@@ -147,7 +147,7 @@ def _time_tuning(trials: int = N_TRIALS, sampler: str = "tpe") -> float:
 def _tuning_steps(trials: int = N_TRIALS) -> int:
     """Env-steps of a tuning row: trials x the seeds the study runs light-arm with x its steps."""
     from .scenarios import load_scenario
-    from .tuning.study import scenario_seeds
+    from .tuning.gains import scenario_seeds
 
     sc = load_scenario("light-arm")
     return trials * len(scenario_seeds(sc, _tuning_settings(Path(".")))) * round(sc.horizon / sc.dt)

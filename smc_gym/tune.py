@@ -69,6 +69,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--freeze", default="", metavar="GAINS",
                    help="comma-separated gains kept at their starting value (e.g. k1,ki or reaching.k1)")
     p.add_argument("--name", default=None, help="name in best.yaml (default <controller>-tuned)")
+    p.add_argument("--objectives", default="rmse_deg", metavar="NAMES",
+                   help="minimized, comma-separated: rmse_deg (default), peak_torque, chattering; several: "
+                        "a multi-objective study with front.csv (the non-dominated trials within budget)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_quiet(p, dest="no_progress", help="no progress bar")
     return p
@@ -126,52 +129,35 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
-
-    def fail(msg: str) -> int:
-        print(f"error: {' '.join(msg.split())}", file=sys.stderr)
-        return 2
-
+    from smc_gym.config_io import ConfigError
     from smc_gym.control import controller_names
+    from smc_gym.parallel import Terminated, terminate_as_interrupt
     from smc_gym.provenance import portable_command
 
-    from .tuning.study import TuneError, TuneSettings, check_settings, require_optuna, study_lock
+    from .tuning.gains import TuneSettings, check_settings
+    from .tuning.study import require_optuna, study_lock
 
+    require_optuna()  # before --out is created
     ctrl = args.controller
-    try:
-        require_optuna()  # before --out is created
-    except TuneError as exc:
-        return fail(str(exc))
-    problem = _check_flags(args, controller_names())
     name = args.name if args.name is not None else f"{Path(ctrl).stem}-tuned"
-    problem = problem or _check_name(name)
+    problem = _check_flags(args, controller_names()) or _check_name(name)
     if problem:
-        return fail(problem)
+        raise ConfigError(problem)
     out = Path(args.out)
     settings = TuneSettings(
-        controller=ctrl, scenarios=tuple(s.strip() for s in args.scenarios.split(",") if s.strip()),
-        trials=args.trials, out=out, seed=args.seed, sampler=args.sampler, batch=args.batch, jobs=args.jobs,
-        backend=args.backend,
-        address=args.address, max_peak_torque=args.max_peak_torque, max_chattering=args.max_chattering,
-        no_budget=args.no_budget, per_joint=args.per_joint, span=args.span, progress=not args.no_progress,
-        command=portable_command("python -m smc_gym.tune", argv),
-        freeze=tuple(g.strip() for g in args.freeze.split(",") if g.strip()))
-    try:
-        check_settings(settings)
-    except TuneError as exc:
-        return fail(str(exc))
+        controller=ctrl, scenarios=_names(args.scenarios), trials=args.trials, out=out, seed=args.seed,
+        sampler=args.sampler, batch=args.batch, jobs=args.jobs, backend=args.backend, address=args.address,
+        max_peak_torque=args.max_peak_torque, max_chattering=args.max_chattering, no_budget=args.no_budget,
+        per_joint=args.per_joint, span=args.span, progress=not args.no_progress,
+        command=portable_command("python -m smc_gym.tune", argv), freeze=_names(args.freeze),
+        objectives=_names(args.objectives))
+    check_settings(settings)
     problem = _check_out(args.out)  # the text as given: Path("") would be "."
     if problem:
-        return fail(problem)
-    from smc_gym.output import OutputError
-    from smc_gym.parallel import Terminated, terminate_as_interrupt
-
+        raise ConfigError(problem)
     try:
         with terminate_as_interrupt(), study_lock(out):  # the outputs too: a signal there is 128 + N
             return _run(settings, name, figures=not args.no_figures)
-    except TuneError as exc:
-        return fail(str(exc))
-    except OutputError as exc:
-        return fail(str(exc))
     except Terminated as exc:
         print(f"python -m smc_gym.tune: {exc}", file=sys.stderr)
         return 128 + exc.signum
@@ -180,12 +166,20 @@ def _main(argv: Sequence[str] | None) -> int:
         return 130
 
 
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(s.strip() for s in text.split(",") if s.strip())
+
+
 def _run(settings, name: str, figures: bool) -> int:
     """The study, then its outputs and the summary line (under the study lock and the signal handling)."""
+    from dataclasses import replace
+
     from smc_gym.parallel import Terminated
 
+    from .tuning.gains import best_yaml, run_study
     from .tuning.report import write_outputs
-    from .tuning.study import Interrupted, best_trial, run_study, storage_errors, storage_fault
+    from .tuning.space import Budget
+    from .tuning.study import Interrupted, best_trial, storage_errors, storage_fault
 
     out = settings.out
     bar = None
@@ -209,12 +203,14 @@ def _run(settings, name: str, figures: bool) -> int:
         print(f"python -m smc_gym.tune: {exc.args[0]}", file=sys.stderr)
         cause = exc.__context__
         code = 128 + cause.signum if isinstance(cause, Terminated) else 130
-        study, space, budget = exc.args[1:]
+        study, space = exc.args[1:3]
+        budget = space.budget or Budget()
     finally:
         if bar is not None:
             bar.close()
+    space = replace(space, header=lambda st, sp: best_yaml(st, sp, name))
     try:
-        write_outputs(study, space, budget, out, name, figures=figures)
+        write_outputs(study, space, out, tool="tune", figures=figures)
         best = best_trial(study)
         counts = _counts(study.trials)
     except storage_errors() as exc:

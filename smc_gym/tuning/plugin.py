@@ -26,7 +26,7 @@ from typing import Any
 
 from smc_gym.config_io import ConfigError
 
-from .space import Param, SearchSpace
+from .space import GainSpace, Param
 
 __all__ = ["PluginConfig", "factory_of", "plugin_space"]
 
@@ -89,7 +89,7 @@ def _range(where: str, spec: Any) -> tuple[float, float, bool]:
     return low, high, log
 
 
-def plugin_space(name: str, freeze: tuple[str, ...] | list[str] = ()) -> SearchSpace:
+def plugin_space(name: str, freeze: tuple[str, ...] | list[str] = ()) -> GainSpace:
     """The search space plugin ``name`` declares (see the module docstring); a ValueError (one line) if it
     declares none or a bad one."""
     factory = _factory(name)
@@ -115,4 +115,4 @@ def plugin_space(name: str, freeze: tuple[str, ...] | list[str] = ()) -> SearchS
             params.append(Param(gain, "", gain, None, low, high, log, float(x0)))
     if not params:
         raise ValueError(f"--freeze {','.join(freeze)}: nothing left to tune (every searched gain is frozen)")
-    return SearchSpace(PluginConfig(name, start), tuple(params))  # type: ignore[arg-type]
+    return GainSpace(PluginConfig(name, start), tuple(params))  # type: ignore[arg-type]

@@ -27,20 +27,63 @@ section's gain of that name); a name that matches no tunable gain is a ValueErro
 
 A gain is one value for both joints (``per_joint=False``, the default; a gain that the starting config
 gives per joint is tuned per joint) or one per joint (``per_joint=True``).
+
+:class:`GainSpace` is also what the study core runs (:class:`smc_gym.tuning.study.Space`) once bound to
+the tuning scenarios (:meth:`GainSpace.bind`): a batch of candidate configs evaluated as rows of one
+vector env per scenario (split over ``jobs`` workers, local processes or Ray tasks), the objectives
+(default: the mean over the scenarios of the mean RMSE [deg]; also peak |torque| (max over the scenarios)
+and chattering (mean) [N m], a multi-objective study), and the effort :class:`Budget` as the
+constraints, never added to an objective. A trial whose config the paper's constraints reject is FAIL
+(user attr ``reason``); one whose episode failed (e.g. the joint-speed limit) is PRUNED, never feasible.
 """
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
+from smc_gym.config_io import ConfigError
 from smc_gym.control import ControllerConfig
 from smc_gym.control.schema import GainSpec, tunable_gains
+from smc_gym.parallel import run_tasks
+from smc_gym.scenarios import Scenario
 
-__all__ = ["Param", "SearchSpace", "search_space"]
+from .rollout import Effort, config_from_dict, evaluate_configs
+from .study import Candidate, Objective, Outcome, TuneError
+
+__all__ = ["BUDGET_RTOL", "OBJECTIVES", "Budget", "GainSpace", "Param", "evaluate_candidates", "search_space"]
 
 SECTIONS = ("surface", "reaching", "adaptive", "")  #: "" = the config's own fields (boundary_layer)
 _W1_FRAC_MAX = 0.99  #: w1 < 2 (a3 - 1) / pi (Eq. 5), strictly: w1_frac stays below 1
+BUDGET_RTOL = 1e-9  #: relative slack of the budget check (the start config must pass its own budget)
+CONSTRAINT_KEYS = ("peak_torque", "chattering")  #: Optuna constraint names (value / budget - 1 <= 0)
+#: the objectives a gain study may minimize (``--objectives``), by user attr
+OBJECTIVES = {"rmse_deg": Objective("rmse_deg", "rmse_deg"), "peak_torque": Objective("peak_torque", "peak_torque_Nm"),
+              "chattering": Objective("chattering", "chattering_Nm")}
+_EFFORT_COLUMNS = (("peak_torque", "peak_torque_Nm"), ("chattering", "chattering_Nm"))
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Effort budget: peak |torque| [N m] and chattering [N m] (inf: no limit), and where it came from."""
+
+    peak_torque: float = math.inf
+    chattering: float = math.inf
+    source: str = "none"
+
+    def constraints(self, peak: float, chat: float) -> list[float]:
+        """Optuna constraint values, feasible when <= 0: value / budget - 1 - BUDGET_RTOL (-1: no limit)."""
+        return [(v / b - 1.0 - BUDGET_RTOL) if math.isfinite(b) else -1.0
+                for v, b in ((peak, self.peak_torque), (chat, self.chattering))]
+
+    def describe(self) -> str:
+        def lim(v):
+            return "unlimited" if not math.isfinite(v) else f"<= {v:.6g} N m"
+        return f"peak |torque| {lim(self.peak_torque)}, chattering {lim(self.chattering)} ({self.source})"
 
 
 @dataclass(frozen=True)
@@ -58,20 +101,90 @@ class Param:
     start: float
 
 
-@dataclass(frozen=True)
-class SearchSpace:
-    """The searched dimensions of ``base`` (the starting config)."""
+@dataclass
+class GainSpace:
+    """The searched dimensions of ``base`` (the starting config); bound (:meth:`bind`), a study's space."""
 
     base: ControllerConfig
     params: tuple[Param, ...]
+    scenarios: tuple[Scenario, ...] = ()  #: the tuning scenarios
+    seeds: tuple[tuple[int, ...], ...] = ()  #: each scenario's seeds
+    objectives: tuple[Objective, ...] = (OBJECTIVES["rmse_deg"],)
+    jobs: int = 1  #: workers per batch
+    backend: str = "local"  #: "local" processes or "ray" tasks
+    address: str | None = None  #: Ray cluster address
+    budget: Budget | None = None  #: the constraints; None until the start (trial 0) sets it
+    budget_of: Callable[[Effort], Budget] | None = field(default=None, repr=False)  #: the start's effort -> budget
+    header: Callable[[Any, Any], str | None] | None = field(default=None, repr=False)  #: best.yaml's text of (study, space)
+
+    def bind(self, scenarios, seeds, **kw) -> GainSpace:
+        """This space over ``scenarios`` (each run with its ``seeds``); ``kw``: the other run fields."""
+        return replace(self, scenarios=tuple(scenarios), seeds=tuple(tuple(s) for s in seeds), **kw)
 
     def start_params(self) -> dict[str, float]:
         """The Optuna parameters of the starting config (enqueued as the study's first trial)."""
         return {p.key: p.start for p in self.params}
 
-    def suggest(self, trial) -> dict[str, float]:
+    def sample(self, trial) -> dict[str, float]:
         """Sample every dimension on an Optuna trial; returns {key: value}."""
         return {p.key: trial.suggest_float(p.key, p.low, p.high, log=p.log) for p in self.params}
+
+    # --- the study core's Space ---------------------------------------------------------------
+    @property
+    def columns(self) -> tuple[str, ...]:
+        objs = {o.attr for o in self.objectives}
+        return (*(c for a, c in _EFFORT_COLUMNS if a not in objs), "feasible", "reason",
+                *self.flat_gains(self.start_params()))
+
+    def suggest(self, cands: list[Candidate]) -> None:
+        """Each candidate's gains sampled on its trial and its config (a ConfigError: rejected)."""
+        for cand in cands:
+            cand.values = self.sample(cand.trial)
+            try:
+                cand.config = self.config(cand.values)
+            except ConfigError as exc:
+                cand.reason = f"rejected: {exc}"
+
+    def evaluate(self, cands: list[Candidate]) -> list[list[Effort]]:
+        """[candidate][scenario] Efforts (:func:`evaluate_candidates`)."""
+        return evaluate_candidates([c.config for c in cands], list(self.scenarios), [list(s) for s in self.seeds],
+                                   self.jobs, self.backend, self.address)
+
+    def feasible(self, cand: Candidate, efforts: list[Effort] | None) -> Outcome:
+        """The budget as constraints on the aggregated efforts (see the module docstring)."""
+        attrs: dict[str, Any] = {"gains": self.flat_gains(cand.values)}
+        start = bool(cand.trial.user_attrs.get("start"))
+        if start and cand.config is None:
+            raise TuneError(f"controller {getattr(self.base, 'name', '')!r}: its own gains are rejected ({cand.reason})")
+        agg = None if efforts is None else Effort(
+            float(np.mean([e.rmse_deg for e in efforts])), float(max(e.peak_torque for e in efforts)),
+            float(np.mean([e.chattering for e in efforts])), next((e.failure for e in efforts if e.failure), ""))
+        if start and agg is not None and self.budget is None and self.budget_of is not None:
+            self.budget = self.budget_of(agg)  # the start's effort: the default budget
+        refused = next((e.failure for e in efforts or () if e.failure.startswith("rejected:")), "")
+        if agg is None or refused:  # rejected by the config, or by a plugin's factory on a worker
+            return Outcome("FAIL", attrs={**attrs, "reason": cand.reason or refused})
+        attrs.update(rmse_deg=agg.rmse_deg, peak_torque=agg.peak_torque, chattering=agg.chattering,
+                     per_scenario={sc.name: asdict(e) for sc, e in zip(self.scenarios, efforts, strict=True)})
+        failures = [f"{sc.name}: {e.failure}" for sc, e in zip(self.scenarios, efforts, strict=True) if e.failure]
+        if failures:  # a failed episode is never within budget
+            return Outcome("PRUNED", constraints=dict.fromkeys(CONSTRAINT_KEYS, 1.0),
+                           attrs={**attrs, "reason": "episode failed: " + "; ".join(failures)})
+        cons = (self.budget or Budget()).constraints(agg.peak_torque, agg.chattering)
+        return Outcome("COMPLETE", [float(attrs[o.attr]) for o in self.objectives],
+                       dict(zip(CONSTRAINT_KEYS, cons, strict=True)), attrs)
+
+    def row(self, t) -> list[str]:
+        ua = t.user_attrs
+        gains = ua.get("gains", {})
+        feasible = ua.get("feasible")
+        objs = {o.attr for o in self.objectives}
+        return [*(_num(ua.get(a)) for a, _ in _EFFORT_COLUMNS if a not in objs),
+                "" if feasible is None else str(bool(feasible)).lower(), ua.get("reason", ""),
+                *(_num(gains.get(c)) for c in self.flat_gains(self.start_params()))]
+
+    def best_yaml(self, study) -> str | None:
+        return self.header(study, self) if self.header is not None else None
 
     def gains(self, values: dict[str, float]) -> dict[str, dict[str, Any]]:
         """{section: {gain: value or [joint 1, joint 2]}} from Optuna parameter values (w1 from w1_frac)."""
@@ -166,7 +279,7 @@ def _frozen(specs: list[GainSpec], freeze: tuple[str, ...] | list[str]) -> set[s
 
 
 def search_space(config: ControllerConfig, per_joint: bool = False, span: float | None = None,
-                 freeze: tuple[str, ...] | list[str] = ()) -> SearchSpace:
+                 freeze: tuple[str, ...] | list[str] = ()) -> GainSpace:
     """The search space of ``config``'s gains, without the ``freeze`` ones (see the module docstring)."""
     params: list[Param] = []
     a3 = getattr(getattr(config, "surface", None), "a3", None)
@@ -178,4 +291,37 @@ def search_space(config: ControllerConfig, per_joint: bool = False, span: float 
         params += _dimensions(spec, per_joint, a3, span)
     if not params and frozen:
         raise ValueError(f"--freeze {','.join(freeze)}: nothing left to tune (every tunable gain is frozen)")
-    return SearchSpace(config, tuple(params))
+    return GainSpace(config, tuple(params))
+
+
+def _num(v) -> str:
+    return "" if v is None else repr(float(v))
+
+
+# --- evaluation on a backend --------------------------------------------------------------------
+def _evaluate_task(item: tuple[list[dict], Scenario, list[int]]) -> list[Effort]:
+    dicts, sc, seeds = item
+    return evaluate_configs([config_from_dict(d) for d in dicts], sc, seeds)
+
+
+def _chunks(n: int, jobs: int) -> list[slice]:
+    k = max(1, min(jobs, n))
+    bounds = np.linspace(0, n, k + 1).round().astype(int)
+    return [slice(a, b) for a, b in itertools.pairwise(bounds) if b > a]
+
+
+def evaluate_candidates(configs: list, scenarios: list[Scenario], seeds: list[list[int]], jobs: int = 1,
+                        backend: str = "local", address: str | None = None) -> list[list[Effort]]:
+    """[candidate][scenario] Efforts: one task per (scenario, chunk of candidates), on ``jobs`` workers."""
+    dicts = [c.to_dict() for c in configs]
+    tasks, where = [], []
+    for j, (sc, sd) in enumerate(zip(scenarios, seeds, strict=True)):
+        for sl in _chunks(len(dicts), jobs):
+            tasks.append((dicts[sl], sc, sd))
+            where.append((j, sl))
+    results = run_tasks(_evaluate_task, tasks, jobs=jobs, backend=backend, address=address)
+    out: list[list[Effort | None]] = [[None] * len(scenarios) for _ in configs]
+    for (j, sl), efforts in zip(where, results, strict=True):
+        for i, eff in zip(range(sl.start, sl.stop), efforts, strict=True):
+            out[i][j] = eff
+    return out  # type: ignore[return-value]
