@@ -29,26 +29,17 @@ line; Ctrl-C: the completed trials are kept, exit 130.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
-import csv
 import math
 import os
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from .config_io import ConfigError
 
-__all__ = ["TARGETS", "main"]
+__all__ = ["main", "run_search"]
 
-TARGETS = ("trials.csv", "best.yaml", "optimization_history.png", "param_importances.png")  #: the output set
-COLUMNS = ("number", "state", "rmse_deg", "evaluations", "best_timesteps", "control_periods", "wall_s", "reason")
-PRUNER_STARTUP = 5  #: MedianPruner n_startup_trials
 TPE_STARTUP = 8  #: random trials before TPE models the space
 
 
@@ -103,6 +94,7 @@ def _prepare(args):
     from .rl.algorithms import ALGOS
     from .rl.config import load_agent_config
     from .rl.search import eval_period, load_search_space
+    from .tuning.report import TARGETS
     from .tuning.study import require_optuna
 
     _check_args(args)
@@ -140,207 +132,6 @@ def _check_resume(study, meta: dict[str, Any], out: Path) -> None:
                           f"(e.g. {diff[0]}={stored.get(diff[0])!r}); use a new --out")
 
 
-def _tasks(study, base, space, args, batch: list) -> list:
-    """TrialTasks of the asked trials in ``batch`` (each (trial, values, config or None, reason))."""
-    from .rl.search import TrialTask
-    from .tuning.study import storage_url
-
-    tasks = []
-    for trial, _values, cfg, _reason in batch:
-        if cfg is not None:
-            tasks.append(TrialTask(storage_url(args.out), study.study_name, trial._trial_id, trial.number, cfg.to_dict(),
-                                   prune=not args.no_prune, n_startup_trials=PRUNER_STARTUP,
-                                   n_warmup_steps=max(1, args.evaluations // 3)))
-    return tasks
-
-
-def _ask(study, base, space, args, n: int, batch: list) -> None:
-    from .rl.search import apply, eval_period
-
-    for _ in range(n):
-        trial = study.ask()
-        batch.append([trial, {}, None, ""])
-        values = space.suggest(trial)
-        batch[-1][1] = values
-        try:
-            cfg = apply(base, values, n_timesteps=args.timesteps, seed=args.seed)
-            batch[-1][2] = apply(cfg, {}, eval_freq=eval_period(cfg, args.timesteps, args.evaluations))
-        except ConfigError as exc:
-            batch[-1][3] = f"rejected: {exc}"
-
-
-def _tell(study, entry, result: dict | None) -> None:
-    from optuna.trial import TrialState
-
-    trial, values, _cfg, reason = entry
-    trial.set_user_attr("values", {k: (v if not isinstance(v, list) else str(v)) for k, v in values.items()})
-    if result is None or "error" in result:
-        trial.set_user_attr("reason", reason or (result or {}).get("error", "not run"))
-        study.tell(trial, state=TrialState.FAIL)
-        return
-    for k in ("evaluations", "best_timesteps", "control_periods", "wall_s"):
-        trial.set_user_attr(k, result[k])
-    trial.set_user_attr("rmse_deg", result["score"])
-    if result["pruned"]:
-        trial.set_user_attr("reason", f"pruned after {result['evaluations']} evaluations")
-        study.tell(trial, state=TrialState.PRUNED)
-    else:
-        study.tell(trial, result["score"])
-
-
-def run_search(args, base, space, out: Path, on_trial=None):
-    """Add ``args.trials`` trials to the study in ``out`` (under its study lock); returns the study.
-    Every asked trial is told on every exit path; a storage fault is a TuneError."""
-    from .tuning.study import storage_errors, storage_fault, study_lock
-
-    with study_lock(out):
-        try:
-            return _search(args, base, space, out, on_trial)
-        except storage_errors() as exc:
-            raise storage_fault(out, exc) from None
-
-
-def _search(args, base, space, out: Path, on_trial=None):
-    from .parallel import run_tasks, session
-    from .rl.search import run_trial
-    from .tuning.study import fail_running, seeded_study
-
-    name = f"{space.name}@{base.scenario}"
-    study = seeded_study(out, name, args.seed, n_startup_trials=TPE_STARTUP)
-    _check_resume(study, _meta(args, base, space), out)
-    runs = list(study.user_attrs.get("runs", []))
-    runs.append({"command": getattr(args, "command", ""), "trials": args.trials, "jobs": args.jobs,
-                 "backend": args.backend})
-    study.set_user_attr("runs", runs)
-    if not study.trials:
-        study.enqueue_trial(space.start_params(base), user_attrs={"start": True})
-    remaining, batch, t0 = args.trials, [], time.perf_counter()
-    try:
-        with session(args.backend, args.jobs, args.address):
-            while remaining > 0 and (args.timeout is None or time.perf_counter() - t0 < args.timeout):
-                _ask(study, base, space, args, min(args.jobs, remaining), batch)
-                tasks = _tasks(study, base, space, args, batch)
-                results = run_tasks(run_trial, tasks, jobs=args.jobs, backend=args.backend, address=args.address,
-                                    describe=lambda t: f"trial {t.number}")
-                by_number = {t.number: r for t, r in zip(tasks, results, strict=True)}
-                while batch:
-                    entry = batch[0]
-                    _tell(study, entry, by_number.get(entry[0].number))
-                    batch.pop(0)
-                    remaining -= 1
-                    if on_trial:
-                        on_trial(study.trials[entry[0].number])
-    except BaseException:
-        from optuna.trial import TrialState
-
-        with contextlib.suppress(Exception, KeyboardInterrupt):  # what cannot be told now, the next open fails
-            running = {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))}
-            for entry in batch:  # the study keeps no RUNNING trial
-                if entry[0].number in running:
-                    entry[0].set_user_attr("reason", entry[3] or "interrupted")
-                    study.tell(entry[0], state=TrialState.FAIL)
-            fail_running(study, "interrupted")  # one asked but not yet in the batch (the study lock: all ours)
-        raise
-    finally:
-        with contextlib.suppress(Exception):
-            study.set_user_attr("wall_s", float(study.user_attrs.get("wall_s", 0.0)) + time.perf_counter() - t0)
-    return study
-
-
-# --- outputs ---------------------------------------------------------------------------------------------
-def _num(v) -> str:
-    return "" if v is None else repr(v) if isinstance(v, float) else str(v)
-
-
-def trials_csv(study, space) -> str:
-    """One row per trial: COLUMNS, then one column per searched key (the config value)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    keys = [d.key for d in space.dims]
-    w.writerow([*COLUMNS, *keys])
-    for t in study.get_trials(deepcopy=False):
-        ua = t.user_attrs
-        vals = ua.get("values", {})
-        w.writerow([t.number, t.state.name, _num(ua.get("rmse_deg")), _num(ua.get("evaluations")),
-                    _num(ua.get("best_timesteps")), _num(ua.get("control_periods")), _num(ua.get("wall_s")),
-                    ua.get("reason", ""), *(_num(vals.get(k)) for k in keys)])
-    return buf.getvalue()
-
-
-def best_trial(study):
-    """The COMPLETE trial with the lowest score (lowest number on ties), or None."""
-    from optuna.trial import TrialState
-
-    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    return min(done, key=lambda t: (t.value, t.number)) if done else None
-
-
-def best_yaml(study, base, space) -> str | None:
-    """The best trial as a complete agent config (the starting config's n_timesteps, eval_freq, seed)."""
-    from .rl.search import apply
-
-    best = best_trial(study)
-    if best is None:
-        return None
-    values = {d.key: d.suggest(_Fixed(best.params)) for d in space.dims}
-    cfg = apply(base, values, description=f"{base.description} [hyperparameters searched by smc_gym.tune_agent]".strip())
-    meta = study.user_attrs.get("meta", {})
-    start = next((t for t in study.get_trials(deepcopy=False) if t.user_attrs.get("start")), None)
-    n_done = sum(1 for t in study.trials if t.state.name == "COMPLETE")
-    n_pruned = sum(1 for t in study.trials if t.state.name == "PRUNED")
-    lines = [
-        f"# {base.algo} hyperparameters searched by smc_gym.tune_agent (Optuna TPE + MedianPruner; study "
-        f"{study.study_name!r}).",
-        f"# trial budget {meta.get('timesteps')} control periods, {meta.get('evaluations')} evaluations, training seed "
-        f"{meta.get('train_seed')}; objective: best evaluation's {base.evaluation_scenarios[0]} mean RMSE [deg]",
-        f"# trials: {len(study.trials)} ({n_done} complete, {n_pruned} pruned)",
-    ]
-    lines += [f"# command: {r['command']}  (+{r['trials']} trials, {r['jobs']} jobs, {r['backend']})"
-              for r in study.user_attrs.get("runs", []) if r.get("command")]
-    lines.append(f"# best:  trial {best.number}, {best.value:.4f} deg at the trial budget")
-    if start is not None and start.user_attrs.get("rmse_deg") is not None:
-        lines.append(f"# start: trial {start.number} (the starting config), {start.user_attrs['rmse_deg']:.4f} deg "
-                     f"({start.state.name.lower()})")
-    lines.append(f"#   python -m smc_gym.train --algo {base.algo} --config best.yaml   # full budget: n_timesteps below")
-    return "\n".join(lines) + "\n" + yaml.safe_dump(cfg.to_dict(), sort_keys=False)
-
-
-class _Fixed:
-    """A stand-in for an Optuna trial that returns the given parameters (decodes a finished trial)."""
-
-    def __init__(self, params: dict[str, Any]):
-        self.params = params
-
-    def suggest_categorical(self, key, choices):
-        return self.params[key]
-
-    def suggest_int(self, key, *a, **k):
-        return self.params[key]
-
-    def suggest_float(self, key, *a, **k):
-        return self.params[key]
-
-
-def write_outputs(study, base, space, out: Path, figures: bool = True) -> list[str]:
-    """trials.csv, best.yaml (once a trial completed) and the figures, replaced as one set."""
-    from .output import OutputSet
-    from .tuning.report import history_figures
-
-    outs = OutputSet(out, tool="tune-agent", targets=TARGETS, keep=() if figures else ("*.png",))
-    with outs:
-        outs.write_text("trials.csv", trials_csv(study, space))
-        written = ["trials.csv"]
-        text = best_yaml(study, base, space)
-        if text is not None:
-            outs.write_text("best.yaml", text)
-            written.append("best.yaml")
-        if figures:
-            written += history_figures(study, outs, ylabel=f"{base.evaluation_scenarios[0]} mean RMSE [deg]",
-                                       labels=("pruned (last reported)", "complete", "best"), include_pruned=True)
-        outs.commit()
-    return written
-
-
 # --- the CLI ---------------------------------------------------------------------------------------------
 def _progress(args, total: int):
     """(tqdm bar or None, on_trial): a line per finished trial on stderr, under the bar unless --no-progress."""
@@ -369,6 +160,25 @@ def _progress(args, total: int):
     return bar, on_trial
 
 
+def run_search(args, base, space, out: Path, on_trial=None):
+    """Add ``args.trials`` trials to the study in ``out`` (the study core, under its study lock); returns
+    (study, bound space). A resumed study must share :func:`_meta`; Interrupted on Ctrl-C or a signal."""
+    from .parallel import session
+    from .tuning.study import run, seeded_study, storage_url, study_lock
+
+    with study_lock(out):
+        study = seeded_study(out, f"{space.name}@{base.scenario}", args.seed, n_startup_trials=TPE_STARTUP)
+        _check_resume(study, _meta(args, base, space), out)
+        study.set_user_attr("runs", [*study.user_attrs.get("runs", []), {
+            "command": getattr(args, "command", ""), "trials": args.trials, "jobs": args.jobs, "backend": args.backend}])
+        space = space.bind(base, timesteps=args.timesteps, evaluations=args.evaluations, seed=args.seed,
+                           prune=not args.no_prune, storage=storage_url(out), jobs=args.jobs, backend=args.backend,
+                           address=args.address)
+        run(study, space, args.trials, out, batch=args.jobs, on_trial=on_trial, timeout=args.timeout,
+            jobs_session=session(args.backend, args.jobs, args.address))
+    return study, space
+
+
 def run(argv: Sequence[str]) -> int:
     from .tuning.study import study_lock
 
@@ -383,19 +193,23 @@ def run(argv: Sequence[str]) -> int:
 
 
 def _run(args, base, space, out: Path) -> int:
+    from .parallel import Terminated
+    from .tuning.report import write_outputs
+    from .tuning.study import Interrupted, best_trial
+
     bar, on_trial = _progress(args, args.trials)
     interrupted: BaseException | None = None
     try:
-        study = run_search(args, base, space, out, on_trial)
-    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM (parallel.Terminated): write what is done, then re-raise
-        interrupted = exc
-        from .tuning.study import seeded_study
-
-        study = seeded_study(out, f"{space.name}@{base.scenario}", args.seed)
+        study, space = run_search(args, base, space, out, on_trial)
+    except Interrupted as exc:  # Ctrl-C, SIGTERM: write what is done, then exit as interrupted
+        interrupted = exc.__context__ if isinstance(exc.__context__, Terminated) else KeyboardInterrupt()
+        study, space = exc.args[1], space.bind(base)
     finally:
         if bar is not None:
             bar.close()
-    write_outputs(study, base, space, out, figures=not args.no_figures)
+    write_outputs(study, space, out, tool="tune-agent", figures=not args.no_figures, include_pruned=True,
+                  ylabel=f"{base.evaluation_scenarios[0]} mean RMSE [deg]",
+                  labels=("pruned (last reported)", "complete", "best"))
     if interrupted is not None:
         raise interrupted
     best = best_trial(study)

@@ -16,7 +16,9 @@ from smc_gym.scenarios import load_scenario
 from smc_gym.tune import main
 from smc_gym.leaderboard.plan import make_env
 from smc_gym.tuning.rollout import evaluate_configs
-from smc_gym.tuning.study import Interrupted, TuneSettings, best_trial, evaluate_candidates, open_study, run_study
+from smc_gym.tuning.gains import TuneSettings, open_study, run_study
+from smc_gym.tuning.space import evaluate_candidates
+from smc_gym.tuning.study import Interrupted, best_trial
 
 HORIZON = 0.15  #: [s] 150 control steps: enough for the gains to matter, fast enough for a unit test
 
@@ -183,19 +185,18 @@ def test_ray_backend_equals_local(short):
     sc = load_scenario(short)
     base = smc_gym.control.load_controller_config("proposed")
     cfgs = [base, base.with_overrides(k3=10.0), base.with_overrides(c1=3.0)]
-    settings = TuneSettings("proposed", (str(short),), 1, Path("."), jobs=2, backend="ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        remote = evaluate_candidates(cfgs, [sc], [[0]], settings)
+        remote = evaluate_candidates(cfgs, [sc], [[0]], jobs=2, backend="ray")
     finally:
         ray.shutdown()
-    local = evaluate_candidates(cfgs, [sc], [[0]], TuneSettings("proposed", (str(short),), 1, Path("."), jobs=1))
+    local = evaluate_candidates(cfgs, [sc], [[0]], jobs=1)
     assert remote == local
 
 
 def test_derived_gains_made_explicit_are_the_same_controller(short):
     from smc_gym.tuning.space import search_space
-    from smc_gym.tuning.study import resolve_derived
+    from smc_gym.tuning.gains import resolve_derived
 
     sc = load_scenario(short)
     pid = smc_gym.control.load_controller_config("pid")

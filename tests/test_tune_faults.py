@@ -16,7 +16,9 @@ import pytest
 
 import smc_gym.tuning.study as study_mod
 from smc_gym.tune import main
-from smc_gym.tuning.study import STALE_REASON, Interrupted, TuneSettings, run_study
+import smc_gym.tuning.space as space_mod
+from smc_gym.tuning.gains import TuneSettings, run_study
+from smc_gym.tuning.study import STALE_REASON, Interrupted
 
 HORIZON = 0.15  #: [s]
 RUNNING = optuna.trial.TrialState.RUNNING
@@ -54,14 +56,14 @@ def _csv_states(out) -> list[str]:
 
 def test_dead_worker_is_one_line_and_closes_the_batch(short, tmp_path, monkeypatch, capsys):
     parent = os.getpid()
-    real = study_mod._evaluate_task
+    real = space_mod._evaluate_task
 
     def dies_in_a_worker(item):
         if os.getpid() != parent:
             os._exit(7)  # a worker killed mid-task (OOM killer, segfault)
         return real(item)
 
-    monkeypatch.setattr(study_mod, "_evaluate_task", dies_in_a_worker)
+    monkeypatch.setattr(space_mod, "_evaluate_task", dies_in_a_worker)
     assert main(_argv(short, tmp_path, trials=4, batch=3, jobs=2)) == 2
     _one_error_line(capsys.readouterr().err, "worker")
     study = _study(tmp_path)
@@ -175,7 +177,7 @@ def test_a_full_disk_while_telling_is_one_line_and_no_trial_stays_running(short,
 
 
 def test_sigterm_while_writing_the_outputs_is_one_line_and_leaves_no_staging(short, tmp_path):
-    code = ("import os, signal, sys\nimport smc_gym.tuning.report as r\nreal = r.best_yaml\n"
+    code = ("import os, signal, sys\nimport smc_gym.tuning.gains as r\nreal = r.best_yaml\n"
             "def best_yaml(*a, **k):\n    os.kill(os.getpid(), signal.SIGTERM)\n    return real(*a, **k)\n"
             "r.best_yaml = best_yaml\nfrom smc_gym.tune import main\nsys.exit(main(sys.argv[1:]))")
     proc = subprocess.run([sys.executable, "-c", code, *_argv(short, tmp_path, trials=1)], capture_output=True,
@@ -205,13 +207,13 @@ def test_best_yaml_is_byte_identical_on_a_rerun(short, tmp_path):
 
 def test_frozen_gains_keep_their_start_value_in_every_trial(short, tmp_path, monkeypatch):
     seen = []
-    real = study_mod.evaluate_candidates
+    real = space_mod.evaluate_candidates
 
     def record(configs, *a, **k):
         seen.extend(configs)
         return real(configs, *a, **k)
 
-    monkeypatch.setattr(study_mod, "evaluate_candidates", record)
+    monkeypatch.setattr(space_mod, "evaluate_candidates", record)
     settings = TuneSettings("proposed", (str(short),), 5, tmp_path, seed=3, batch=2, jobs=1, progress=False,
                             freeze=("k1", "surface.c2"))
     _, space, _ = run_study(settings)

@@ -81,7 +81,7 @@ def test_a_frozen_plugin_gain_keeps_its_default(plugins, short, tmp_path):
 
 
 def test_a_candidate_the_plugin_refuses_is_a_failed_trial(plugins, short, tmp_path):
-    from smc_gym.tuning.study import TuneSettings, open_study, run_study
+    from smc_gym.tuning.gains import TuneSettings, open_study, run_study
 
     assert _run(short, tmp_path, "test-pd", trials=1) == 0
     settings = TuneSettings("test-pd", (str(short),), 1, tmp_path, seed=1, batch=1, jobs=1, progress=False,

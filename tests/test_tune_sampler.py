@@ -10,9 +10,10 @@ import optuna
 import pytest
 
 
-import smc_gym.tuning.study as study_mod
+import smc_gym.tuning.space as space_mod
 from smc_gym.tune import main
-from smc_gym.tuning.study import SAMPLERS, Interrupted, TuneSettings, open_study, run_study
+from smc_gym.tuning.gains import TuneSettings, open_study, run_study
+from smc_gym.tuning.study import SAMPLERS, Interrupted
 
 HORIZON = 0.15  #: [s]
 
@@ -96,7 +97,7 @@ def test_a_resumed_nsga2_study_continues(short, tmp_path):
 
 def test_interrupted_nsga2_batch_is_failed_in_study_db(short, tmp_path, monkeypatch):
     calls = {"n": 0}
-    real = study_mod.evaluate_candidates
+    real = space_mod.evaluate_candidates
 
     def interrupt_second_batch(*a, **kw):
         calls["n"] += 1
@@ -104,7 +105,7 @@ def test_interrupted_nsga2_batch_is_failed_in_study_db(short, tmp_path, monkeypa
             raise KeyboardInterrupt
         return real(*a, **kw)
 
-    monkeypatch.setattr(study_mod, "evaluate_candidates", interrupt_second_batch)
+    monkeypatch.setattr(space_mod, "evaluate_candidates", interrupt_second_batch)
     (tmp_path / "i").mkdir()
     settings = TuneSettings("proposed", (str(short),), 7, tmp_path / "i", seed=3, batch=3, jobs=1,
                             sampler="nsga2", progress=False)

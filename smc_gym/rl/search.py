@@ -24,6 +24,11 @@ must lie in the space (it is the study's first trial). Errors are one line namin
 the deployed agent's best evaluation (mean RMSE [deg] on the first evaluation scenario, both joints,
 the whole episode: the model that ``smc_gym.train`` ships), reporting the best-so-far score after each
 evaluation to the Optuna trial so that the pruner can stop a bad one.
+
+:class:`AgentSpace` is what the study core runs (:class:`smc_gym.tuning.study.Space`) once bound to a
+starting config and a trial budget (:meth:`AgentSpace.bind`): a batch is the asked trials trained at once
+(``jobs`` local processes or Ray tasks, each reporting to the study's SQLite file for the pruner); its
+trials.csv columns and best.yaml (the best COMPLETE trial as a complete agent config) are here too.
 """
 from __future__ import annotations
 
@@ -32,19 +37,23 @@ import json
 import math
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from ..config_io import ConfigError, load_yaml, resolve_config
 from .config import AgentConfig, PolicyKwargs
 
-__all__ = ["FAILED_SCORE", "Dim", "SearchSpace", "TrialTask", "eval_period", "load_search_space", "run_trial"]
+__all__ = ["COLUMNS", "FAILED_SCORE", "AgentSpace", "Dim", "TrialTask", "eval_period", "load_search_space", "run_trial"]
 
 DISTRIBUTIONS = ("categorical", "uniform", "loguniform", "int")
 #: fields whose change would change the objective or the budget, not the agent
 FIXED = ("algo", "scenario", "seed", "n_timesteps", "eval_freq", "eval_scenarios", "eval_horizon", "best_by",
          "description", "policy", "residual")
+COLUMNS = ("evaluations", "best_timesteps", "control_periods", "wall_s", "reason")  #: trials.csv, after the score
+PRUNER_STARTUP = 5  #: MedianPruner n_startup_trials
 FAILED_SCORE = 1000.0  #: [deg] the score of an evaluation whose episode failed (inf is not reportable), and the cap of any
 
 
@@ -106,24 +115,133 @@ def _decode(v: Any) -> Any:
 
 
 @dataclass(frozen=True)
-class SearchSpace:
-    """A search space file: its algorithm and its dimensions, in file order."""
+class AgentSpace:
+    """A search space file (its algorithm and its dimensions, in file order); bound (:meth:`bind`) to a
+    starting config and a trial budget, a study's space."""
 
     name: str
     algo: str
     dims: tuple[Dim, ...]
     description: str = ""
+    base: AgentConfig | None = None  #: the starting config (trial 0)
+    timesteps: int = 0  #: a trial's training budget [control periods]
+    evaluations: int = 1  #: tracking evaluations per trial
+    seed: int = 0  #: the trials' training seed
+    prune: bool = True  #: MedianPruner on (else never pruned)
+    storage: str = ""  #: the study's Optuna storage URL (the workers report to it)
+    jobs: int = 1  #: trials trained at once
+    backend: str = "local"
+    address: str | None = None
+    objectives: tuple = ()  #: set by :meth:`bind`: the score (mean RMSE [deg]), minimized
+    columns: tuple[str, ...] = ()  #: set by :meth:`bind`: trials.csv columns after the score
 
-    def suggest(self, trial) -> dict[str, Any]:
+    def bind(self, base: AgentConfig, **kw) -> AgentSpace:
+        """This space around ``base``; ``kw``: the other run fields (timesteps, evaluations, ...)."""
+        from smc_gym.tuning.study import Objective
+
+        return replace(self, base=base, objectives=(Objective("rmse_deg", "rmse_deg"),),
+                       columns=(*COLUMNS, *(d.key for d in self.dims)), **kw)
+
+    def sample(self, trial) -> dict[str, Any]:
         """{key: config value} sampled on an Optuna trial."""
         return {d.key: d.suggest(trial) for d in self.dims}
 
-    def start_params(self, base: AgentConfig) -> dict[str, Any]:
+    def start_params(self, base: AgentConfig | None = None) -> dict[str, Any]:
         """The Optuna parameters of the starting config's values."""
+        base = base or self.base
         return {d.key: d.optuna_value(get_value(base, d.key)) for d in self.dims}
 
     def describe(self) -> dict[str, Any]:
         return {d.key: d.describe() for d in self.dims}
+
+    # --- the study core's Space ---------------------------------------------------------------
+    def suggest(self, cands) -> None:
+        """Each candidate's values and its trial config (budget, seed, evaluation period); a ConfigError: rejected."""
+        for cand in cands:
+            cand.values = self.sample(cand.trial)
+            try:
+                cfg = apply(self.base, cand.values, n_timesteps=self.timesteps, seed=self.seed)
+                cand.config = apply(cfg, {}, eval_freq=eval_period(cfg, self.timesteps, self.evaluations))
+            except ConfigError as exc:
+                cand.reason = f"rejected: {exc}"
+
+    def evaluate(self, cands) -> list[dict[str, Any]]:
+        """:func:`run_trial` of each candidate, ``jobs`` at once."""
+        from smc_gym.parallel import run_tasks
+
+        tasks = [TrialTask(self.storage, c.trial.study.study_name, c.trial._trial_id, c.trial.number,
+                           c.config.to_dict(), prune=self.prune, n_startup_trials=PRUNER_STARTUP,
+                           n_warmup_steps=max(1, self.evaluations // 3)) for c in cands]
+        return run_tasks(run_trial, tasks, jobs=self.jobs, backend=self.backend, address=self.address,
+                         describe=lambda t: f"trial {t.number}")
+
+    def feasible(self, cand, result: dict[str, Any] | None):
+        """COMPLETE with the score, PRUNED by the pruner, FAIL when rejected or training raised; no constraint."""
+        from smc_gym.tuning.study import Outcome
+
+        attrs: dict[str, Any] = {"values": {k: (v if not isinstance(v, list) else str(v)) for k, v in cand.values.items()}}
+        if result is None or "error" in result:
+            return Outcome("FAIL", attrs={**attrs, "reason": cand.reason or (result or {}).get("error", "not run")})
+        attrs.update({k: result[k] for k in ("evaluations", "best_timesteps", "control_periods", "wall_s")})
+        attrs["rmse_deg"] = result["score"]
+        if result["pruned"]:
+            return Outcome("PRUNED", attrs={**attrs, "reason": f"pruned after {result['evaluations']} evaluations"})
+        return Outcome("COMPLETE", [result["score"]], attrs=attrs)
+
+    def row(self, t) -> list[str]:
+        ua = t.user_attrs
+        vals = ua.get("values", {})
+        return [*(_num(ua.get(k)) for k in COLUMNS[:-1]), ua.get("reason", ""), *(_num(vals.get(d.key)) for d in self.dims)]
+
+    def best_yaml(self, study) -> str | None:
+        """The best trial as a complete agent config (the starting config's n_timesteps, eval_freq, seed)."""
+        from smc_gym.tuning.study import best_trial
+
+        best, base = best_trial(study), self.base
+        if best is None:
+            return None
+        values = {d.key: d.suggest(_Fixed(best.params)) for d in self.dims}
+        cfg = apply(base, values, description=f"{base.description} [hyperparameters searched by smc_gym.tune_agent]".strip())
+        meta = study.user_attrs.get("meta", {})
+        trials = study.get_trials(deepcopy=False)
+        start = next((t for t in trials if t.user_attrs.get("start")), None)
+        n_done = sum(1 for t in trials if t.state.name == "COMPLETE")
+        n_pruned = sum(1 for t in trials if t.state.name == "PRUNED")
+        lines = [
+            f"# {base.algo} hyperparameters searched by smc_gym.tune_agent (Optuna TPE + MedianPruner; study "
+            f"{study.study_name!r}).",
+            f"# trial budget {meta.get('timesteps')} control periods, {meta.get('evaluations')} evaluations, training seed "
+            f"{meta.get('train_seed')}; objective: best evaluation's {base.evaluation_scenarios[0]} mean RMSE [deg]",
+            f"# trials: {len(trials)} ({n_done} complete, {n_pruned} pruned)",
+        ]
+        lines += [f"# command: {r['command']}  (+{r['trials']} trials, {r['jobs']} jobs, {r['backend']})"
+                  for r in study.user_attrs.get("runs", []) if r.get("command")]
+        lines.append(f"# best:  trial {best.number}, {best.value:.4f} deg at the trial budget")
+        if start is not None and start.user_attrs.get("rmse_deg") is not None:
+            lines.append(f"# start: trial {start.number} (the starting config), {start.user_attrs['rmse_deg']:.4f} deg "
+                         f"({start.state.name.lower()})")
+        lines.append(f"#   python -m smc_gym.train --algo {base.algo} --config best.yaml   # full budget: n_timesteps below")
+        return "\n".join(lines) + "\n" + yaml.safe_dump(cfg.to_dict(), sort_keys=False)
+
+
+def _num(v) -> str:
+    return "" if v is None else repr(v) if isinstance(v, float) else str(v)
+
+
+class _Fixed:
+    """A stand-in for an Optuna trial that returns the given parameters (decodes a finished trial)."""
+
+    def __init__(self, params: dict[str, Any]):
+        self.params = params
+
+    def suggest_categorical(self, key, choices):
+        return self.params[key]
+
+    def suggest_int(self, key, *a, **k):
+        return self.params[key]
+
+    def suggest_float(self, key, *a, **k):
+        return self.params[key]
 
 
 def get_value(cfg: AgentConfig, key: str) -> Any:
@@ -231,7 +349,7 @@ def _samples(d: Dim) -> list[Any]:
     return list(d.choices) if d.type == "categorical" else [d.low, d.high] if d.type != "int" else [int(d.low), int(d.high)]
 
 
-def load_search_space(name_or_path: str | Path, base: AgentConfig | None = None) -> SearchSpace:
+def load_search_space(name_or_path: str | Path, base: AgentConfig | None = None) -> AgentSpace:
     """A search space by name (configs/agents/search/<name>.yaml) or path, checked against ``base`` (the
     starting agent config: same algorithm, every bound or choice valid, its own values inside)."""
     path = resolve_config("agents/search", name_or_path)
@@ -257,13 +375,13 @@ def load_search_space(name_or_path: str | Path, base: AgentConfig | None = None)
             why = "fixed by the study (objective or budget)" if key in FIXED else "not an agent config key"
             raise ConfigError(f"{where}: params.{key}: {why}; searchable: {', '.join(sorted(known))}")
         dims.append(_dim(f"{where}: params.{key}", key, spec))
-    space = SearchSpace(path.stem, algo, tuple(dims), str(data.get("description", "")))
+    space = AgentSpace(path.stem, algo, tuple(dims), str(data.get("description", "")))
     if base is not None:
         check_against(space, base, where)
     return space
 
 
-def check_against(space: SearchSpace, base: AgentConfig, where: str) -> None:
+def check_against(space: AgentSpace, base: AgentConfig, where: str) -> None:
     """ConfigError unless ``space`` fits ``base`` (see :func:`load_search_space`)."""
     for d in space.dims:
         for v in _samples(d):
