@@ -24,7 +24,7 @@ Rows (docs/design.md section 6; the targets are those of issues 2, 3 and 11):
   starting config and two batches of 32 candidates as rows of one vector env, one worker, TPE and its
   SQLite study included); the ratio is its env-steps/s over CartPole's vector env's, without a target
   (best of at most 2 runs: a run takes tens of seconds);
-- batched tuning: the same with ``--sampler nsga2`` (the starting config and 8 NSGA-II generations of 32,
+- batched tuning: the same with ``--sampler nsga2`` (the starting config and 2 NSGA-II generations of 128,
   study.db written once per generation), target >= 0.2 (issue 23);
 - PPO training: control periods/s of ``PPO.learn`` (3 rollouts of n_envs = 8 x n_steps = 128,
   updates included, MlpPolicy 128x128, one torch thread) on :class:`smc_gym.envs.sb3_vec_env.TrackingVecEnv`
@@ -124,7 +124,7 @@ _TICK = None  #: called after each measured pair (the progress bar of main)
 N_TRIALS = 65  #: the tuning row: the starting config and two batches of 32
 
 
-N_BATCHED = 257  #: the batched tuning row: the starting config and 8 NSGA-II generations of 32
+N_BATCHED = 257  #: the batched tuning row: the starting config and 2 NSGA-II generations of 128
 
 
 def _tuning_settings(out: Path, trials: int = N_TRIALS, sampler: str = "tpe"):
@@ -160,7 +160,7 @@ def _batched_tuning_row(repeats: int) -> dict:
     t_ours, t_ref = _best_pair(lambda: _time_tuning(N_BATCHED, "nsga2"), lambda: _time_vector("CartPole-v1", ac, 200),
                                min(repeats, 2))
     return dict(what=f"tuning with --sampler nsga2: proposed on light-arm, trials/s ({N_BATCHED} trials, "
-                     "populations of 32, 1 worker; ratio of env-steps/s)", ours=N_BATCHED / t_ours,
+                     "populations of 128, 1 worker; ratio of env-steps/s)", ours=N_BATCHED / t_ours,
                 reference="CartPole-v1 vector", ref=N_VEC * 200 / t_ref,
                 ratio=(_tuning_steps(N_BATCHED) / t_ours) / (N_VEC * 200 / t_ref), target=0.2)
 

@@ -4,7 +4,7 @@
 
 An Optuna study (seeded TPE, SQLite ``DIR/study.db``: a rerun on the same ``--out`` resumes it and adds
 ``--trials`` trials) over the gains of the controller config (search space: :mod:`smc_gym.tuning.space`).
-``--sampler nsga2`` proposes each batch as one NSGA-II generation (population ``--batch``) instead.
+``--sampler nsga2`` proposes each batch as one NSGA-II generation (population ``--batch``, default 128) instead.
 Objective: the mean RMSE [deg] over the scenarios, both joints, the whole episode, over each scenario's
 seeds. Effort budget, a constraint and not a weighted sum: by default the peak |torque| and the chattering
 (total variation of the torque) may not exceed the starting config's on the tuning scenarios;
@@ -53,8 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, required=True, help="trials to add to the study (>= 1)")
     p.add_argument("--seed", type=_seed, default=0, help="sampler seed, 0..4294967295 (default 0)")
     add_out(p, required=True, help="output folder (study.db, best.yaml, trials.csv, figures)")
-    p.add_argument("--batch", type=int, default=32,
-                   help="trials asked and evaluated at once; nsga2's population (default 32)")
+    p.add_argument("--batch", type=int, default=None,
+                   help="trials asked and evaluated at once; nsga2's population (default 32, nsga2 128)")
     p.add_argument("--sampler", default="tpe",
                    help="tpe (default: constrained, constant-liar TPE) or nsga2 (NSGA-II, population --batch, "
                         "a proposal cost that does not grow with the study)")
@@ -212,7 +212,8 @@ def _run(settings, name: str, figures: bool) -> int:
     try:
         write_outputs(study, space, out, tool="tune", figures=figures)
         best = best_trial(study)
-        counts = _counts(study.trials)
+        trials = study.get_trials(deepcopy=False)
+        counts = _counts(trials)
     except storage_errors() as exc:
         raise storage_fault(out, exc) from None
     if code:
@@ -221,7 +222,7 @@ def _run(settings, name: str, figures: bool) -> int:
         print(f"no trial within budget ({budget.describe()}); {counts}; {out / 'trials.csv'} lists them", file=sys.stderr)
         return 1
     ua = best.user_attrs
-    print(f"best trial {best.number} of {len(study.trials)} ({counts}): RMSE {ua['rmse_deg']:.4f} deg, peak |torque| "
+    print(f"best trial {best.number} of {len(trials)} ({counts}): RMSE {ua['rmse_deg']:.4f} deg, peak |torque| "
           f"{ua['peak_torque']:.2f} N m, chattering {ua['chattering']:.2f} N m -> {out / 'best.yaml'}")
     return 0
 

@@ -213,13 +213,13 @@ def _run(args, base, space, out: Path) -> int:
     if interrupted is not None:
         raise interrupted
     best = best_trial(study)
-    states = [t.state.name for t in study.trials]
+    states = [t.state.name for t in study.get_trials(deepcopy=False)]
     counts = (f"{states.count('COMPLETE')} complete, {states.count('PRUNED')} pruned, "
               f"{len(states) - states.count('COMPLETE') - states.count('PRUNED')} failed or rejected")
     if best is None:
         print(f"no trial completed ({counts}); {out / 'trials.csv'} lists them", file=sys.stderr)
         return 1
-    print(f"best trial {best.number} of {len(study.trials)} ({counts}): {best.value:.4f} deg -> {out / 'best.yaml'}")
+    print(f"best trial {best.number} of {len(states)} ({counts}): {best.value:.4f} deg -> {out / 'best.yaml'}")
     return 0
 
 

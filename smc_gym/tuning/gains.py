@@ -11,7 +11,7 @@ r"""The controller-gain study behind ``python -m smc_gym.tune``: its settings, i
   whole episode, over each scenario's seeds, :mod:`.rollout`); any of ``rmse_deg``, ``peak_torque``,
   ``chattering`` (several: a multi-objective study with a front.csv).
 * Samplers (``sampler``): ``tpe`` (seeded, multivariate, constant-liar TPE; constrained by the budget) or
-  ``nsga2`` (Optuna's NSGAIISampler, population ``batch``, one generation per batch, the budget by
+  ``nsga2`` (Optuna's NSGAIISampler, population ``batch``, default 128, one generation per batch, the budget by
   constrained domination), whose batches run on the core's in-memory mirror (study.db written once per
   batch).
 """
@@ -40,6 +40,9 @@ __all__ = ["DEFAULT_SEEDS", "TuneSettings", "best_yaml", "check_settings", "open
 
 DEFAULT_SEEDS = 5  #: seeds of a scenario whose ``evaluation.seeds`` is null (the evaluator's default)
 _BACKENDS = ("local", "ray")
+#: trials per batch by sampler: NSGA-II's population is larger (its generations are one vector env call each,
+#: whose fixed per-step cost a larger population shares; 1,000 trials are 8 generations)
+DEFAULT_BATCH = {"tpe": 32, "nsga2": 128}
 
 
 @dataclass(frozen=True)
@@ -52,7 +55,7 @@ class TuneSettings:
     out: Path  #: output folder (study.db, best.yaml, trials.csv, figures)
     seed: int = 0  #: sampler seed
     sampler: str = "tpe"  #: one of SAMPLERS
-    batch: int = 32  #: trials asked and evaluated at once
+    batch: int | None = None  #: trials asked and evaluated at once (None: DEFAULT_BATCH of the sampler)
     jobs: int = 2  #: workers (local processes or Ray tasks) per batch
     backend: str = "local"
     address: str | None = None  #: Ray cluster address (None: a local Ray instance)
@@ -66,6 +69,10 @@ class TuneSettings:
     command: str = ""  #: the command line, for the best.yaml header
     seeds_of: dict[str, int] = field(default_factory=dict)  #: seeds per scenario override (tests)
     objectives: tuple[str, ...] = ("rmse_deg",)  #: minimized, keys of :data:`~.space.OBJECTIVES`
+
+    def __post_init__(self):
+        if self.batch is None:
+            object.__setattr__(self, "batch", DEFAULT_BATCH.get(self.sampler, DEFAULT_BATCH["tpe"]))
 
 
 def study_name(controller: str, scenarios: Sequence[str]) -> str:
@@ -287,7 +294,7 @@ def best_yaml(study, space: GainSpace, name: str) -> str | None:
     data = cfg.to_dict()
     attrs = study.user_attrs
     scen = ", ".join(attrs.get("scenarios", []))
-    n_all = len(study.trials)
+    n_all = len(study.get_trials(deepcopy=False))
     n_ok = sum(1 for t in study.get_trials(deepcopy=False) if t.user_attrs.get("feasible"))
     ua = best.user_attrs
     if attrs.get("freeze"):

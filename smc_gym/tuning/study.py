@@ -354,7 +354,7 @@ def seeded_study(out: str | Path, name: str, seed: int, n_existing: int | None =
                 raise TuneError(f"--out {out}: its study has objectives {', '.join(stored)}; this run asks for "
                                 f"{', '.join(directions)}: use a new --out")
             fail_running(study, STALE_REASON)
-            n = len(study.trials) if n_existing is None else n_existing
+            n = len(study.get_trials(deepcopy=False)) if n_existing is None else n_existing
         except storage_errors() as exc:
             raise storage_fault(out, exc) from None
     study.sampler = make_sampler(sampler, trial_seed(seed, n), population, **tpe)
@@ -553,7 +553,7 @@ def run(study, space: Space, trials: int, out: str | Path, batch: int = 32, memo
             raise TuneError(_one_line(exc)) from None
         except KeyboardInterrupt:
             _close_quietly(study, pending, "interrupted", mirror)
-            msg = f"interrupted: {len(study.trials)} trials kept in {Path(out) / 'study.db'}"
+            msg = f"interrupted: {len(study.get_trials(deepcopy=False))} trials kept in {Path(out) / 'study.db'}"
             raise Interrupted(msg, study) from None
         except storage_errors() as exc:
             _close_quietly(study, pending, "storage error", mirror)
