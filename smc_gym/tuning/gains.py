@@ -196,6 +196,10 @@ def run_study(settings: TuneSettings, on_trial: Callable[[Any], None] | None = N
 
 def _run_study(settings: TuneSettings, space: GainSpace, scenarios: list[Scenario], on_trial):
     study = open_study(settings)
+    start = next((t for t in study.get_trials(deepcopy=False) if t.user_attrs.get("start") and t.state.is_finished()), None)
+    if start is not None and "budget" not in study.user_attrs:  # the start was rejected: no budget, no baseline
+        raise TuneError(f"controller {settings.controller!r}: its own gains are rejected "
+                        f"({start.user_attrs.get('reason', start.state.name)})")
     space = space.bind(scenarios, [scenario_seeds(sc, settings) for sc in scenarios], jobs=settings.jobs,
                        backend=settings.backend, address=settings.address,
                        objectives=tuple(OBJECTIVES[o] for o in settings.objectives),
