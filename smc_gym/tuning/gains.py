@@ -12,8 +12,9 @@ r"""The controller-gain study behind ``python -m smc_gym.tune``: its settings, i
   ``chattering`` (several: a multi-objective study with a front.csv).
 * Samplers (``sampler``): ``tpe`` (seeded, multivariate, constant-liar TPE; constrained by the budget) or
   ``nsga2`` (Optuna's NSGAIISampler, population ``batch``, default 128, one generation per batch, the budget by
-  constrained domination), whose batches run on the core's in-memory mirror (study.db written once per
-  batch).
+  constrained domination). Either sampler's batches run on the core's in-memory mirror (study.db written
+  once per batch: the same draws as with a write per suggest and tell, several times faster; a run killed
+  mid-batch loses that batch, a rerun resumes after the last written one).
 """
 from __future__ import annotations
 
@@ -119,7 +120,8 @@ def _plugin_base(controller: str):
     """The starting PluginConfig when ``controller`` names a plugin policy (not a controller config), else None."""
     from smc_gym.control import controller_names
 
-    from .plugin import factory_of, plugin_space
+    from .plugin import factory_of
+    from .space import plugin_space
 
     if controller in controller_names() or Path(controller).suffix in (".yaml", ".yml") or factory_of(controller) is None:
         return None
@@ -131,7 +133,8 @@ def _plugin_base(controller: str):
 
 def _space(base, settings: TuneSettings) -> GainSpace:
     """The search space of the starting config (a plugin's declared one, or the controller schema's)."""
-    from .plugin import PluginConfig, plugin_space
+    from .plugin import PluginConfig
+    from .space import plugin_space
 
     try:
         if isinstance(base, PluginConfig):
@@ -207,7 +210,7 @@ def _run_study(settings: TuneSettings, space: GainSpace, scenarios: list[Scenari
                        budget_of=lambda start: _budget(study, settings, start))
     _record_meta(study, settings, space)
     try:
-        run(study, space, settings.trials, settings.out, batch=settings.batch, memory=settings.sampler != "tpe",
+        run(study, space, settings.trials, settings.out, batch=settings.batch, memory=True,
             on_trial=on_trial, jobs_session=session(settings.backend, settings.jobs, settings.address))
     except Interrupted as exc:  # the caller writes the outputs of what is done: it needs the space
         exc.args = (*exc.args, space)

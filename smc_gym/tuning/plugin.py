@@ -14,23 +14,20 @@ Each searched gain is a keyword argument of the factory whose default, a finite 
 is ``factory(env, **gains)``: one policy per candidate on its own vector env whose rows are the
 scenario's seeds (a plugin has no per-row gains, so a batch is evaluated candidate by candidate). A
 factory that refuses a candidate (ConfigError, ValueError, TypeError) makes that candidate a failed
-trial, never a crash. ``freeze`` names gains that keep their default.
+trial, never a crash. ``freeze`` names gains that keep their default. The declared space is read
+by :func:`smc_gym.tuning.space.plugin_space`.
 """
 from __future__ import annotations
 
-import inspect
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from smc_gym.config_io import ConfigError
 
-from .space import GainSpace, Param
 
-__all__ = ["PluginConfig", "factory_of", "plugin_space"]
+__all__ = ["PluginConfig", "factory_of"]
 
-SCALES = ("log",)  #: the optional third entry of a ``search`` range
 
 
 @dataclass(frozen=True)
@@ -76,43 +73,3 @@ def _factory(name: str) -> Callable[..., Any]:
     if f is None:
         raise ConfigError(f"plugin policy {name!r} is not installed here")
     return f
-
-
-def _range(where: str, spec: Any) -> tuple[float, float, bool]:
-    ok = isinstance(spec, (list, tuple)) and len(spec) in (2, 3)
-    nums = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in spec[:2])
-    if not nums or (len(spec) == 3 and spec[2] not in SCALES):
-        raise ValueError(f"{where}: expected [low, high] or [low, high, \"log\"], got {spec!r}")
-    low, high, log = float(spec[0]), float(spec[1]), len(spec) == 3
-    if not low < high or (log and low <= 0):
-        raise ValueError(f"{where}: [{low}, {high}]: expected low < high" + (" and low > 0 (log scale)" if log else ""))
-    return low, high, log
-
-
-def plugin_space(name: str, freeze: tuple[str, ...] | list[str] = ()) -> GainSpace:
-    """The search space plugin ``name`` declares (see the module docstring); a ValueError (one line) if it
-    declares none or a bad one."""
-    factory = _factory(name)
-    search = getattr(factory, "search", None)
-    if not isinstance(search, dict) or not search:
-        raise ValueError(f"--controller {name!r}: a plugin policy without a search space: give its factory a "
-                         "`search` attribute {gain: [low, high] or [low, high, \"log\"]} (docs/contributing.md)")
-    defaults = {k: p.default for k, p in inspect.signature(factory).parameters.items()}
-    unknown = [f for f in freeze if f not in search]
-    if unknown:
-        raise ValueError(f"--freeze {','.join(unknown)}: not a searched gain of plugin {name!r}; "
-                         f"searched: {', '.join(search)}")
-    params, start = [], {}
-    for gain, spec in search.items():
-        where = f"plugin {name!r}: search[{gain!r}]"
-        low, high, log = _range(where, spec)
-        x0 = defaults.get(gain, inspect.Parameter.empty)
-        if isinstance(x0, bool) or not isinstance(x0, (int, float)) or not low <= x0 <= high:
-            raise ValueError(f"{where}: the factory's default {gain}={'none' if x0 is inspect.Parameter.empty else x0!r} "
-                             f"must be a number in [{low}, {high}] (the starting value)")
-        start[gain] = float(x0)
-        if gain not in freeze:
-            params.append(Param(gain, "", gain, None, low, high, log, float(x0)))
-    if not params:
-        raise ValueError(f"--freeze {','.join(freeze)}: nothing left to tune (every searched gain is frozen)")
-    return GainSpace(PluginConfig(name, start), tuple(params))  # type: ignore[arg-type]

@@ -38,6 +38,7 @@ constraints, never added to an objective. A trial whose config the paper's const
 """
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 from collections.abc import Callable
@@ -52,10 +53,14 @@ from smc_gym.control.schema import GainSpec, tunable_gains
 from smc_gym.parallel import run_tasks
 from smc_gym.scenarios import Scenario
 
+from .plugin import PluginConfig, _factory
 from .rollout import Effort, config_from_dict, evaluate_configs
 from .study import Candidate, Objective, Outcome, TuneError
 
-__all__ = ["BUDGET_RTOL", "OBJECTIVES", "Budget", "GainSpace", "Param", "evaluate_candidates", "search_space"]
+__all__ = ["BUDGET_RTOL", "OBJECTIVES", "Budget", "GainSpace", "Param", "evaluate_candidates", "plugin_space",
+           "search_space"]
+
+SCALES = ("log",)  #: the optional third entry of a plugin's ``search`` range
 
 SECTIONS = ("surface", "reaching", "adaptive", "")  #: "" = the config's own fields (boundary_layer)
 _W1_FRAC_MAX = 0.99  #: w1 < 2 (a3 - 1) / pi (Eq. 5), strictly: w1_frac stays below 1
@@ -296,6 +301,46 @@ def search_space(config: ControllerConfig, per_joint: bool = False, span: float 
 
 def _num(v) -> str:
     return "" if v is None else repr(float(v))
+
+
+def _range(where: str, spec: Any) -> tuple[float, float, bool]:
+    ok = isinstance(spec, (list, tuple)) and len(spec) in (2, 3)
+    nums = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in spec[:2])
+    if not nums or (len(spec) == 3 and spec[2] not in SCALES):
+        raise ValueError(f"{where}: expected [low, high] or [low, high, \"log\"], got {spec!r}")
+    low, high, log = float(spec[0]), float(spec[1]), len(spec) == 3
+    if not low < high or (log and low <= 0):
+        raise ValueError(f"{where}: [{low}, {high}]: expected low < high" + (" and low > 0 (log scale)" if log else ""))
+    return low, high, log
+
+
+def plugin_space(name: str, freeze: tuple[str, ...] | list[str] = ()) -> GainSpace:
+    """The search space plugin ``name`` declares (see the module docstring); a ValueError (one line) if it
+    declares none or a bad one."""
+    factory = _factory(name)
+    search = getattr(factory, "search", None)
+    if not isinstance(search, dict) or not search:
+        raise ValueError(f"--controller {name!r}: a plugin policy without a search space: give its factory a "
+                         "`search` attribute {gain: [low, high] or [low, high, \"log\"]} (docs/contributing.md)")
+    defaults = {k: p.default for k, p in inspect.signature(factory).parameters.items()}
+    unknown = [f for f in freeze if f not in search]
+    if unknown:
+        raise ValueError(f"--freeze {','.join(unknown)}: not a searched gain of plugin {name!r}; "
+                         f"searched: {', '.join(search)}")
+    params, start = [], {}
+    for gain, spec in search.items():
+        where = f"plugin {name!r}: search[{gain!r}]"
+        low, high, log = _range(where, spec)
+        x0 = defaults.get(gain, inspect.Parameter.empty)
+        if isinstance(x0, bool) or not isinstance(x0, (int, float)) or not low <= x0 <= high:
+            raise ValueError(f"{where}: the factory's default {gain}={'none' if x0 is inspect.Parameter.empty else x0!r} "
+                             f"must be a number in [{low}, {high}] (the starting value)")
+        start[gain] = float(x0)
+        if gain not in freeze:
+            params.append(Param(gain, "", gain, None, low, high, log, float(x0)))
+    if not params:
+        raise ValueError(f"--freeze {','.join(freeze)}: nothing left to tune (every searched gain is frozen)")
+    return GainSpace(PluginConfig(name, start), tuple(params))  # type: ignore[arg-type]
 
 
 # --- evaluation on a backend --------------------------------------------------------------------

@@ -17,10 +17,13 @@ rest, the same for every space:
   the same constraints). trials.csv carries every objective; front.csv the non-dominated feasible
   COMPLETE trials (:func:`front`); the best trial is the feasible COMPLETE one lowest (highest when
   maximized) in the first objective, lowest number on ties (:func:`best_trial`).
-* A population sampler (``memory=True``, e.g. NSGA-II) runs its batches on an in-memory copy of the study
+* ``memory=True`` (the gain study, either sampler) runs the batches on an in-memory copy of the study
   (:class:`_Mirror`): ask, suggest and tell write nothing to SQLite, and each told batch is added to
   study.db in one transaction, so study.db never holds a RUNNING trial of such a run (a run killed
-  mid-batch loses that batch; a rerun resumes after the last told one).
+  mid-batch loses that batch; a rerun resumes after the last told one; a study with trials enqueued by
+  hand (WAITING) runs on study.db instead, so they are asked first). The sampler sees the same trials
+  in the same order, so its draws are those of a run that writes every suggest and tell to SQLite; a
+  space whose workers report to study.db (the RL search's pruner) runs with ``memory=False``.
 * Ownership: a run holds ``DIR/study.lock`` (an exclusive ``flock``, released by the kernel when the
   process ends) for its whole life, so a RUNNING trial belongs to the run holding the lock; a second run
   on the same DIR is refused with one line. On open every RUNNING trial is stale (its run was killed
@@ -439,7 +442,7 @@ class _Mirror:
                                           study_name=study.study_name, directions=study.directions)
         done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL))
         if len(done) != len(study.get_trials(deepcopy=False)):  # the trial numbers must match the copy's
-            raise TuneError(f"study {study.study_name!r}: has waiting trials (enqueued by another tool?); use a new --out")
+            raise TuneError(f"study {study.study_name!r}: has waiting trials; use a new --out")
         self.memory.add_trials(done)
         self.written = len(done)
 
@@ -489,9 +492,11 @@ def _finished(study, cand: Candidate):
 def _batches(study, space: Space, remaining: int, batch: int, pending: list[Candidate], on_trial, clock, mirror,
              memory: bool, timeout: float | None, t0: float) -> None:
     """Ask, evaluate, tell until ``remaining`` trials are done (or ``timeout`` [s] since ``t0``)."""
+    from optuna.trial import TrialState
+
     target = study
-    if memory and remaining > 0:
-        mirror.append(_Mirror(study))
+    if memory and remaining > 0 and not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
+        mirror.append(_Mirror(study))  # (trials enqueued by hand are asked from study.db, one write each)
         target = mirror[0].memory
     while remaining > 0 and (timeout is None or time.perf_counter() - t0 < timeout):
         with _timed(clock, "ask"):
