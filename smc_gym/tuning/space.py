@@ -54,6 +54,7 @@ from smc_gym.parallel import run_tasks
 from smc_gym.scenarios import Scenario
 
 from .plugin import PluginConfig, _factory
+from .report import num
 from .rollout import Effort, config_from_dict, evaluate_configs
 from .study import Candidate, Objective, Outcome, TuneError
 
@@ -184,9 +185,9 @@ class GainSpace:
         gains = ua.get("gains", {})
         feasible = ua.get("feasible")
         objs = {o.attr for o in self.objectives}
-        return [*(_num(ua.get(a)) for a, _ in _EFFORT_COLUMNS if a not in objs),
+        return [*(num(ua.get(a)) for a, _ in _EFFORT_COLUMNS if a not in objs),
                 "" if feasible is None else str(bool(feasible)).lower(), ua.get("reason", ""),
-                *(_num(gains.get(c)) for c in self.flat_gains(self.start_params()))]
+                *(num(gains.get(c)) for c in self.flat_gains(self.start_params()))]
 
     def best_yaml(self, study) -> str | None:
         return self.header(study, self) if self.header is not None else None
@@ -297,10 +298,6 @@ def search_space(config: ControllerConfig, per_joint: bool = False, span: float 
     if not params and frozen:
         raise ValueError(f"--freeze {','.join(freeze)}: nothing left to tune (every tunable gain is frozen)")
     return GainSpace(config, tuple(params))
-
-
-def _num(v) -> str:
-    return "" if v is None else repr(float(v))
 
 
 def _range(where: str, spec: Any) -> tuple[float, float, bool]:
