@@ -443,7 +443,8 @@ class _Mirror:
         done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL))
         if len(done) != len(study.get_trials(deepcopy=False)):  # the trial numbers must match the copy's
             raise TuneError(f"study {study.study_name!r}: has waiting trials; use a new --out")
-        self.memory.add_trials(done)
+        for t in done:  # as stored, unvalidated (a rejected hand-enqueued trial may hold a value off its range)
+            self.memory._storage.create_new_trial(self.memory._study_id, template_trial=t)
         self.written = len(done)
 
     def flush(self) -> None:
