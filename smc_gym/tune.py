@@ -11,7 +11,8 @@ seeds. Effort budget, a constraint and not a weighted sum: by default the peak |
 ``--max-peak-torque``/``--max-chattering`` [N m] set them, ``--no-budget`` drops them. Outputs in DIR:
 best.yaml (the best trial within budget, a controller config for ``make_policy(path, env)``), trials.csv,
 optimization_history.png, param_importances.png; ``--objectives rmse_deg,peak_torque,chattering`` (any
-of them) makes a multi-objective study that also writes front.csv (the non-dominated trials within budget). ``--freeze k1,ki`` keeps gains at their starting value.
+of them) makes a multi-objective study that also writes front.csv (the non-dominated trials within budget).
+``--freeze k1,ki`` keeps gains at their starting value.
 ``--controller`` may also name a plugin policy whose factory declares a ``search`` space
 (:mod:`smc_gym.tuning.plugin`). The last line counts the trials within budget, over budget and failed.
 
