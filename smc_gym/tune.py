@@ -16,8 +16,9 @@ of them) makes a multi-objective study that also writes front.csv (the non-domin
 ``--controller`` may also name a plugin policy whose factory declares a ``search`` space
 (:mod:`smc_gym.tuning.plugin`). The last line counts the trials within budget, over budget and failed.
 
-One run at a time per DIR (``DIR/study.lock``; a second run is refused with one line); a killed run's
-RUNNING trials are failed on the next open. Bad input, a dead worker, a storage fault (locked,
+One run at a time per DIR (``DIR/study.lock``; a second run is refused with one line); each batch is
+written to study.db once it is told (a killed run loses only its current batch; a run's stale RUNNING
+trials are failed on the next open). Bad input, a dead worker, a storage fault (locked,
 non-SQLite or other-version study.db, full disk) and a missing Optuna: exit 2 with one line, before
 ``--out`` is created where the fault is known up front; Ctrl-C: the completed trials are kept, the
 outputs written, exit 130; SIGTERM/SIGHUP, also while the outputs are written: exit 128 + N with one
