@@ -4,18 +4,21 @@
 
 An Optuna study (seeded TPE, SQLite ``DIR/study.db``: a rerun on the same ``--out`` resumes it and adds
 ``--trials`` trials) over the gains of the controller config (search space: :mod:`smc_gym.tuning.space`).
-``--sampler nsga2`` proposes each batch as one NSGA-II generation (population ``--batch``) instead.
+``--sampler nsga2`` proposes each batch as one NSGA-II generation (population ``--batch``, default 128) instead.
 Objective: the mean RMSE [deg] over the scenarios, both joints, the whole episode, over each scenario's
 seeds. Effort budget, a constraint and not a weighted sum: by default the peak |torque| and the chattering
 (total variation of the torque) may not exceed the starting config's on the tuning scenarios;
 ``--max-peak-torque``/``--max-chattering`` [N m] set them, ``--no-budget`` drops them. Outputs in DIR:
 best.yaml (the best trial within budget, a controller config for ``make_policy(path, env)``), trials.csv,
-optimization_history.png, param_importances.png. ``--freeze k1,ki`` keeps gains at their starting value.
+optimization_history.png, param_importances.png; ``--objectives rmse_deg,peak_torque,chattering`` (any
+of them) makes a multi-objective study that also writes front.csv (the non-dominated trials within budget).
+``--freeze k1,ki`` keeps gains at their starting value.
 ``--controller`` may also name a plugin policy whose factory declares a ``search`` space
 (:mod:`smc_gym.tuning.plugin`). The last line counts the trials within budget, over budget and failed.
 
-One run at a time per DIR (``DIR/study.lock``; a second run is refused with one line); a killed run's
-RUNNING trials are failed on the next open. Bad input, a dead worker, a storage fault (locked,
+One run at a time per DIR (``DIR/study.lock``; a second run is refused with one line); each batch is
+written to study.db once it is told (a killed run loses only its current batch; a run's stale RUNNING
+trials are failed on the next open). Bad input, a dead worker, a storage fault (locked,
 non-SQLite or other-version study.db, full disk) and a missing Optuna: exit 2 with one line, before
 ``--out`` is created where the fault is known up front; Ctrl-C: the completed trials are kept, the
 outputs written, exit 130; SIGTERM/SIGHUP, also while the outputs are written: exit 128 + N with one
@@ -53,8 +56,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, required=True, help="trials to add to the study (>= 1)")
     p.add_argument("--seed", type=_seed, default=0, help="sampler seed, 0..4294967295 (default 0)")
     add_out(p, required=True, help="output folder (study.db, best.yaml, trials.csv, figures)")
-    p.add_argument("--batch", type=int, default=32,
-                   help="trials asked and evaluated at once; nsga2's population (default 32)")
+    p.add_argument("--batch", type=int, default=None,
+                   help="trials asked and evaluated at once; nsga2's population (default 32, nsga2 128)")
     p.add_argument("--sampler", default="tpe",
                    help="tpe (default: constrained, constant-liar TPE) or nsga2 (NSGA-II, population --batch, "
                         "a proposal cost that does not grow with the study)")
@@ -69,6 +72,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--freeze", default="", metavar="GAINS",
                    help="comma-separated gains kept at their starting value (e.g. k1,ki or reaching.k1)")
     p.add_argument("--name", default=None, help="name in best.yaml (default <controller>-tuned)")
+    p.add_argument("--objectives", default="rmse_deg", metavar="NAMES",
+                   help="minimized, comma-separated: rmse_deg (default), peak_torque, chattering; several: "
+                        "a multi-objective study with front.csv (the non-dominated trials within budget)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_quiet(p, dest="no_progress", help="no progress bar")
     return p
@@ -126,52 +132,35 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
-
-    def fail(msg: str) -> int:
-        print(f"error: {' '.join(msg.split())}", file=sys.stderr)
-        return 2
-
+    from smc_gym.config_io import ConfigError
     from smc_gym.control import controller_names
+    from smc_gym.parallel import Terminated, terminate_as_interrupt
     from smc_gym.provenance import portable_command
 
-    from .tuning.study import TuneError, TuneSettings, check_settings, require_optuna, study_lock
+    from .tuning.gains import TuneSettings, check_settings
+    from .tuning.study import require_optuna, study_lock
 
+    require_optuna()  # before --out is created
     ctrl = args.controller
-    try:
-        require_optuna()  # before --out is created
-    except TuneError as exc:
-        return fail(str(exc))
-    problem = _check_flags(args, controller_names())
     name = args.name if args.name is not None else f"{Path(ctrl).stem}-tuned"
-    problem = problem or _check_name(name)
+    problem = _check_flags(args, controller_names()) or _check_name(name)
     if problem:
-        return fail(problem)
+        raise ConfigError(problem)
     out = Path(args.out)
     settings = TuneSettings(
-        controller=ctrl, scenarios=tuple(s.strip() for s in args.scenarios.split(",") if s.strip()),
-        trials=args.trials, out=out, seed=args.seed, sampler=args.sampler, batch=args.batch, jobs=args.jobs,
-        backend=args.backend,
-        address=args.address, max_peak_torque=args.max_peak_torque, max_chattering=args.max_chattering,
-        no_budget=args.no_budget, per_joint=args.per_joint, span=args.span, progress=not args.no_progress,
-        command=portable_command("python -m smc_gym.tune", argv),
-        freeze=tuple(g.strip() for g in args.freeze.split(",") if g.strip()))
-    try:
-        check_settings(settings)
-    except TuneError as exc:
-        return fail(str(exc))
+        controller=ctrl, scenarios=_names(args.scenarios), trials=args.trials, out=out, seed=args.seed,
+        sampler=args.sampler, batch=args.batch, jobs=args.jobs, backend=args.backend, address=args.address,
+        max_peak_torque=args.max_peak_torque, max_chattering=args.max_chattering, no_budget=args.no_budget,
+        per_joint=args.per_joint, span=args.span, progress=not args.no_progress,
+        command=portable_command("python -m smc_gym.tune", argv), freeze=_names(args.freeze),
+        objectives=_names(args.objectives))
+    check_settings(settings)
     problem = _check_out(args.out)  # the text as given: Path("") would be "."
     if problem:
-        return fail(problem)
-    from smc_gym.output import OutputError
-    from smc_gym.parallel import Terminated, terminate_as_interrupt
-
+        raise ConfigError(problem)
     try:
         with terminate_as_interrupt(), study_lock(out):  # the outputs too: a signal there is 128 + N
             return _run(settings, name, figures=not args.no_figures)
-    except TuneError as exc:
-        return fail(str(exc))
-    except OutputError as exc:
-        return fail(str(exc))
     except Terminated as exc:
         print(f"python -m smc_gym.tune: {exc}", file=sys.stderr)
         return 128 + exc.signum
@@ -180,12 +169,20 @@ def _main(argv: Sequence[str] | None) -> int:
         return 130
 
 
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(s.strip() for s in text.split(",") if s.strip())
+
+
 def _run(settings, name: str, figures: bool) -> int:
     """The study, then its outputs and the summary line (under the study lock and the signal handling)."""
+    from dataclasses import replace
+
     from smc_gym.parallel import Terminated
 
+    from .tuning.gains import best_yaml, run_study
     from .tuning.report import write_outputs
-    from .tuning.study import Interrupted, best_trial, run_study, storage_errors, storage_fault
+    from .tuning.space import Budget
+    from .tuning.study import Interrupted, best_trial, storage_errors, storage_fault
 
     out = settings.out
     bar = None
@@ -209,14 +206,17 @@ def _run(settings, name: str, figures: bool) -> int:
         print(f"python -m smc_gym.tune: {exc.args[0]}", file=sys.stderr)
         cause = exc.__context__
         code = 128 + cause.signum if isinstance(cause, Terminated) else 130
-        study, space, budget = exc.args[1:]
+        study, space = exc.args[1:3]
+        budget = space.budget or Budget()
     finally:
         if bar is not None:
             bar.close()
+    space = replace(space, header=lambda st, sp: best_yaml(st, sp, name))
     try:
-        write_outputs(study, space, budget, out, name, figures=figures)
+        write_outputs(study, space, out, tool="tune", figures=figures)
         best = best_trial(study)
-        counts = _counts(study.trials)
+        trials = study.get_trials(deepcopy=False)
+        counts = _counts(trials)
     except storage_errors() as exc:
         raise storage_fault(out, exc) from None
     if code:
@@ -225,7 +225,7 @@ def _run(settings, name: str, figures: bool) -> int:
         print(f"no trial within budget ({budget.describe()}); {counts}; {out / 'trials.csv'} lists them", file=sys.stderr)
         return 1
     ua = best.user_attrs
-    print(f"best trial {best.number} of {len(study.trials)} ({counts}): RMSE {ua['rmse_deg']:.4f} deg, peak |torque| "
+    print(f"best trial {best.number} of {len(trials)} ({counts}): RMSE {ua['rmse_deg']:.4f} deg, peak |torque| "
           f"{ua['peak_torque']:.2f} N m, chattering {ua['chattering']:.2f} N m -> {out / 'best.yaml'}")
     return 0
 
