@@ -15,6 +15,8 @@ settling_time_s                s          t_k of the last sample with |e_k| >= t
                                           reaches the threshold; inf if the last sample does (not settled)
 max_err_2nd_half_deg           deg        max |e_k| over the second half of the samples (k >= T // 2)
 rmse_2nd_half_deg              deg        Eq. (58) over the second half of the samples only (steady state)
+rmse_transient_deg             deg        Eq. (58) over the samples of the first TRANSIENT_WINDOW_S (1 s)
+rmse_steady_deg                deg        Eq. (58) over the samples after it (nan if there are none)
 control_effort_N2m2s           N^2 m^2 s  sum_k tau_k^2 dt, the integral of tau^2 under the zero-order hold
 chattering_Nm                  N m        sum_k |tau_(k+1) - tau_k|, the total variation of the torque
 saturation_frac                -          fraction of steps with |a_k| >= 1 (the torque at its limit)
@@ -33,6 +35,7 @@ same definitions written directly on (T, ...) arrays, for one-off use and as the
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -42,6 +45,8 @@ __all__ = [
     "CHUNK_STEPS",
     "DEFAULT_SETTLE_THRESHOLD_DEG",
     "METRICS",
+    "TRANSIENT_WINDOW_S",
+    "WINDOWS",
     "Chunk",
     "LastExceedance",
     "Metric",
@@ -59,7 +64,21 @@ __all__ = [
     "rmse_second_half_deg",
     "saturation_fraction",
     "settling_time",
+    "window_rmse_deg",
 ]
+
+#: [s] the transient window: the first TRANSIENT_WINDOW_S of every episode; the steady-state window is the
+#: rest (after it). Declared once here; allowed: finite and > 0 (:class:`MetricStream` refuses others); an
+#: episode no longer than it has an empty steady-state window (its steady metrics are nan). 1 s: on case1
+#: computed-torque and super-twisting settle within 0.44 s and proposed within 0.86 s (settling_time_s,
+#: leaderboard/results.csv), so the first second holds their convergence from the 11.5 deg initial error and
+#: the rest the tracking under the disturbance; a slower policy's late convergence shows in its steady figure.
+TRANSIENT_WINDOW_S = 1.0
+
+#: the two declared windows of every episode, (metric-window key, what it is): every table and sentence that
+#: reports one reports the other (tests/test_windows.py)
+WINDOWS = (("transient", f"first {TRANSIENT_WINDOW_S:g} s"), ("steady", f"after {TRANSIENT_WINDOW_S:g} s"))
+
 
 #: [deg] default settling band: |e| < 0.5 deg. On case1 (heavy arm, the paper's disturbance) proposed and
 #: controller 2 keep joint 2 within 0.11-0.20 deg of the reference in steady state (max |e| over the
@@ -84,11 +103,18 @@ class Chunk:
     dt: float
     threshold: float
 
+    transient_steps: int = 0  #: [steps] length of the transient window (TRANSIENT_WINDOW_S / dt)
+
     def window(self, which: str) -> np.ndarray:
-        """(C, N, 1) the step is in the row's episode ("episode": k < n) or in its second half
-        ("second_half": n // 2 <= k < n)."""
+        """(C, N, 1) the step is in the row's episode ("episode": k < n), in its second half
+        ("second_half": n // 2 <= k < n), in its transient ("transient": k < min(n, W)) or its steady
+        state ("steady": W <= k < n), W = :attr:`transient_steps` (:data:`WINDOWS`)."""
         inside = self.k < self.n
-        return inside if which == "episode" else inside & (self.k >= self.n // 2)
+        if which == "episode":
+            return inside
+        if which == "second_half":
+            return inside & (self.k >= self.n // 2)
+        return inside & ((self.k < self.transient_steps) if which == "transient" else (self.k >= self.transient_steps))
 
 
 @dataclass(frozen=True)
@@ -166,8 +192,8 @@ class Metric:
     reduces it over the time axis (:class:`Total`, :class:`Peak`, :class:`LastExceedance`,
     :class:`Variation`: streamed chunk by chunk, :class:`MetricStream`), the number format of the
     reports and the Markdown table it appears in ("main": the ranked table, "further": the second table,
-    "": results.csv only). ``inf_text`` is shown for a non-finite value in the reports (with the count of
-    such runs), e.g. "n.s." for not settled."""
+    "window": the ranked table's transient / steady-state columns, "": results.csv only). ``inf_text`` is
+    shown for a non-finite value in the reports (with the count of such runs), e.g. "n.s." for not settled."""
 
     column: str
     unit: str
@@ -212,6 +238,17 @@ def rmse_second_half_deg(e: np.ndarray) -> np.ndarray:
     """RMSE of Eq. (58) [deg] over samples k >= T // 2 (the steady state)."""
     e = np.asarray(e, dtype=np.float64)
     return rmse_deg(e[e.shape[0] // 2:])
+
+
+def window_rmse_deg(e: np.ndarray, dt: float, which: str, window_s: float = TRANSIENT_WINDOW_S) -> np.ndarray:
+    """RMSE of Eq. (58) [deg] over the transient (``which="transient"``: samples k < round(window_s / dt)) or
+    the steady state ("steady": the samples after it); nan for an empty window."""
+    e = np.asarray(e, dtype=np.float64)
+    w = max(1, round(window_s / float(dt)))
+    part = e[:w] if which == "transient" else e[w:]
+    if len(part) == 0:
+        return np.full(e.shape[1:], np.nan)
+    return rmse_deg(part)
 
 
 def control_effort(tau: np.ndarray, dt: float) -> np.ndarray:
@@ -261,6 +298,12 @@ METRICS: tuple[Metric, ...] = (
 )
 """The registry: adding a metric is one entry here (the CSV column and the report tables follow)."""
 
+METRICS += tuple(
+    Metric(f"rmse_{key}_deg", "deg", f"RMSE {text}", f"RMSE (Eq. 58) over the {key} window: the {text} of the episode",
+           Total(lambda c: c.e * c.e, _deg_rms, window=key), table="window")
+    for key, text in WINDOWS)
+"""The transient and steady-state RMSE (:data:`WINDOWS`): table "window", shown beside the ranking column."""
+
 #: steps a :class:`MetricStream` buffers before it reduces them: its memory is
 #: CHUNK_STEPS x 3 arrays x 2 joints x 8 B per row (6 KB), whatever the horizon
 CHUNK_STEPS = 128
@@ -286,13 +329,17 @@ class MetricStream:
     """
 
     def __init__(self, n_rows: int, horizon: int, dt: float,
-                 settle_threshold_deg: float = DEFAULT_SETTLE_THRESHOLD_DEG, n_steps: np.ndarray | None = None):
+                 settle_threshold_deg: float = DEFAULT_SETTLE_THRESHOLD_DEG, n_steps: np.ndarray | None = None,
+                 transient_s: float = TRANSIENT_WINDOW_S):
         self.N, self.horizon, self.dt = int(n_rows), int(horizon), float(dt)
         self.threshold = float(np.radians(settle_threshold_deg))
         self.known = n_steps is not None
         self.n = np.full(self.N, self.horizon, dtype=np.int64) if n_steps is None else np.asarray(n_steps, np.int64)
         if self.n.shape != (self.N,) or np.any(self.n < 1) or np.any(self.n > self.horizon):
             raise ValueError(f"n_steps: expected ({self.N},) integers in 1..{self.horizon}")
+        if not (math.isfinite(transient_s) and transient_s > 0):
+            raise ValueError(f"transient window {transient_s!r} s: allowed a finite value > 0")
+        self.w = max(1, round(transient_s / self.dt))  #: [steps] the transient window (Chunk.transient_steps)
         self.ended = np.zeros(self.N, bool) if n_steps is None else np.ones(self.N, bool)
         self.exact = np.ones(self.N, bool)
         C = min(CHUNK_STEPS, self.horizon)
@@ -337,7 +384,7 @@ class MetricStream:
             half = self.n // 2
             self.exact &= ~ends_here | (half >= k0) | (half == self.horizon // 2)
         chunk = Chunk(np.arange(k0, k0 + C)[:, None, None], E, TAU, A, self.n[None, :, None],
-                      TAU[0] if self._prev is None else self._prev, self.dt, self.threshold)
+                      TAU[0] if self._prev is None else self._prev, self.dt, self.threshold, self.w)
         self._acc = [m.stat.update(acc, chunk) for m, acc in zip(METRICS, self._acc, strict=True)]
         self._prev = TAU[C - 1].copy()
         self._k0, self._fill = k0 + C, 0
@@ -352,11 +399,13 @@ class MetricStream:
             self.exact[running] &= (self.steps // 2 == self.horizon // 2) | (self.steps // 2 >= self._k0)
         self._reduce()
         n = self.n[:, None]
-        counts = {"episode": n, "second_half": n - n // 2}
+        counts = {"episode": n, "second_half": n - n // 2, "transient": np.minimum(n, self.w),
+                  "steady": np.maximum(n - self.w, 0)}
         out = {}
         for m, acc in zip(METRICS, self._acc, strict=True):
             count = counts[getattr(m.stat, "window", "episode")]
-            out[m.column] = np.asarray(m.stat.value(acc, count, n - 1, self.dt), dtype=np.float64)
+            with np.errstate(invalid="ignore", divide="ignore"):  # an empty window (steady of a short row): nan
+                out[m.column] = np.asarray(m.stat.value(acc, count, n - 1, self.dt), dtype=np.float64)
         return out
 
 

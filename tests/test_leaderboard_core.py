@@ -192,13 +192,15 @@ def test_merged_agent_is_one_entry_scored_over_its_training_seeds():
     assert ag.trace_rows.tolist() == [2]  # the default seed's first row, shifted past seed 0's two rows
     s = summarize(ag)
     assert s.n == 6 and s.runs_per_seed == 2 and s.train_seeds == (0, 1, 2) and s.seed_scores == (2.0, 5.0, 7.0)
-    assert s.score == pytest.approx(14 / 3) and s.score_ci[0] < s.score < s.score_ci[1] and math.isnan(s.score_iqm)
+    assert s.score == pytest.approx(14 / 3) and s.score_ci == (2.0, 7.0) and math.isnan(s.score_iqm)
+    assert s.score_ci_label == "range of 3 seeds"
     assert s.peak_torque == 12.0
     text = rp.score_cell(s)
-    assert text.startswith("4.6667 [") and text.endswith("] (3 seeds)")
+    assert text == "4.6667 [2.0000, 7.0000] (range of 3 seeds)"  # 3 seeds: [min, max] of the seeds, no 95% claimed
     assert [x.controller for x in rank(merged)["s"]] == ["fixed", "ag"]  # 4.0 < 4.67
     table = "\n".join(rp.scenario_tables(rank(merged)["s"]))
-    assert "bootstrap 95% interval" in table and "(3 seeds)" in table
+    assert "95%" not in table.split("Further metrics")[0].split("An agent trained")[0]
+    assert "(range of 3 seeds)" in table and "no confidence level is claimed" in table
 
 
 def test_csv_rows_carry_each_rows_train_seed():
@@ -240,7 +242,8 @@ def test_tuned_section_pairs_names_and_is_absent_without_tuned_policies():
     lines = rp.tuned_section(plan, rank(rs))
     text = "\n".join(lines)
     assert lines[0] == "## Tuned at equal effort" and "within its own starting config" in text
-    assert "| p | 3.0000 | 3.0 |" in text and "| q | - | - | - | 2.0000 |" in text  # q has no default beside it
+    # default then tuned: whole-episode RMSE, first 1 s, after 1 s, peak torque, chattering
+    assert "| p | 3.0000 | 3.0000 | 3.0000 | 3.0 |" in text and "| q | - | - | - | - | - | 2.0000 |" in text  # q: no default
     ranking = text.split("Ranking of the tuned controllers:")[1]
     assert ranking.index("p-tuned") < ranking.index("q-tuned") and "q2" not in ranking
     assert rp.tuned_section(plan, rank([result("p", [[3.0, 3.0]], ic=(0,))])) == []

@@ -21,6 +21,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from .. import metrics as _metrics
 from ..metrics import Metric
 from ..provenance import portable_command, versions
@@ -28,6 +30,7 @@ from .plan import Plan
 from .summary import BOOTSTRAP_RESAMPLES, IQM_MIN_SEEDS, SCORE, Summary
 
 __all__ = [
+    "RANKING_HEADER",
     "SWEEP_COLUMNS",
     "arm_text",
     "cell",
@@ -49,6 +52,9 @@ __all__ = [
     "score_cell",
     "sweep_csv",
     "tuned_section",
+    "window_cells",
+    "window_headers",
+    "window_metrics",
 ]
 
 VERSION_PACKAGES = ("smc-gym", "numpy", "gymnasium", "PyYAML", "matplotlib", "stable-baselines3", "torch")
@@ -222,27 +228,53 @@ def _metric_cells(s: Summary, m: Metric) -> list[str]:
 
 def score_cell(s: Summary, spec: str = "{:.4f}") -> str:
     """The ranking metric's cell: 'mean ± std' over runs; for an agent over several training seeds,
-    'mean [lo, hi] (k seeds)' (bootstrap 95% interval over seeds), with ', IQM x' from 5 seeds on."""
+    'mean [lo, hi] (range of 3 seeds)' or, from 5 seeds on, 'mean [lo, hi] (95% bootstrap interval, n = 5
+    seeds, IQM x)' (:func:`smc_gym.leaderboard.stats.interval`)."""
     if len(s.train_seeds) <= 1:
         return cell(s.score, s.score_std, s.n, spec)
-    text = f"{fmt(s.score, spec)} [{fmt(s.score_ci[0], spec)}, {fmt(s.score_ci[1], spec)}] ({len(s.train_seeds)} seeds"
+    label = s.score_ci_label or f"range of {len(s.train_seeds)} seeds"
+    text = f"{fmt(s.score, spec)} [{fmt(s.score_ci[0], spec)}, {fmt(s.score_ci[1], spec)}] ({label}"
     return text + (f", IQM {fmt(s.score_iqm, spec)})" if math.isfinite(s.score_iqm) else ")")
 
 
 SEEDS_NOTE = ("An agent trained from several seeds is one entry: its score is the mean over its training seeds of "
-              "each seed's mean RMSE, [lo, hi] a percentile bootstrap 95% interval of that mean over the training "
-              "seeds ({n:,} resamples, numpy default_rng(0)), from {iqm} seeds on with the interquartile mean (IQM) "
-              "over seeds; its other cells pool the runs of all its seeds.")
+              "each seed's mean RMSE. Below {iqm} training seeds, [lo, hi] is the range (the lowest and highest "
+              "seed's score), labelled 'range of n seeds', and no confidence level is claimed; from {iqm} seeds on, "
+              "a 95% percentile bootstrap interval stratified by training seed (seeds and each seed's runs "
+              "resampled, {n:,} resamples, numpy default_rng(0); smc_gym.leaderboard.stats), labelled with its n, "
+              "with the interquartile mean (IQM) over seeds. Its other cells pool the runs of all its seeds.")
+
+
+def window_metrics() -> list[Metric]:
+    """The transient and steady-state metrics of the registry (table "window"), in :data:`~smc_gym.metrics.WINDOWS`
+    order."""
+    return [m for m in _metrics.METRICS if m.table == "window"]
+
+
+def window_headers(prefix: str = "") -> list[str]:
+    """Column headers of :func:`window_cells`: '<prefix>mean RMSE first 1 s [deg]', '... after 1 s [deg]'."""
+    return [f"{prefix}mean {m.label} [{_unit(m)}]" for m in window_metrics()]
+
+
+def window_cells(s: Summary | None) -> list[str]:
+    """The transient and steady-state values of a summary: mean over runs and both joints ('-' if it did not run)."""
+    ms = window_metrics()
+    if s is None:
+        return ["-"] * len(ms)
+    return [fmt(float(np.mean(s.mean[m.column])), m.fmt) if m.column in s.mean else "-" for m in ms]
+
+
+RANKING_HEADER = "mean RMSE, whole episode (ranking) [deg]"  #: the ranked tables' score column
 
 
 def scenario_tables(summaries: Sequence[Summary]) -> list[str]:
     """The ranked table (the registry's "main" metrics) and the table of the "further" metrics."""
     main = [m for m in _metrics.METRICS if m.table == "main"]
-    further = [m for m in _metrics.METRICS if m.table == "further"]
+    further = [m for m in _metrics.METRICS if m.table in ("further", "window")]
     score = _metrics.metric(SCORE)
-    head = ["rank", "controller", f"mean {score.label} [{_unit(score)}]",
+    head = ["rank", "controller", RANKING_HEADER, *window_headers(),
             *[f"{m.label} j{j} [{_unit(m)}]" for m in main for j in (1, 2)], "note"]
-    rows = [[str(r), md_escape(s.controller), score_cell(s, score.fmt),
+    rows = [[str(r), md_escape(s.controller), score_cell(s, score.fmt), *window_cells(s),
              *[c for m in main for c in _metric_cells(s, m)], md_escape(s.note)] for r, s in enumerate(summaries, 1)]
     out = md_table(head, rows, "rl" + "r" * (len(head) - 3) + "l", escape=False)
     head2 = ["controller", *[f"{m.label} j{j} [{_unit(m)}]" for m in further for j in (1, 2)]]
@@ -251,7 +283,11 @@ def scenario_tables(summaries: Sequence[Summary]) -> list[str]:
     spread = "the value of the single run" if n == 1 else "mean ± std over the same runs"
     note = ([SEEDS_NOTE.format(n=BOOTSTRAP_RESAMPLES, iqm=IQM_MIN_SEEDS), ""]
             if any(len(s.train_seeds) > 1 for s in summaries) else [])
-    return [*out, "", *note, f"Further metrics (same order; {spread}):", "", *md_table(head2, rows2, escape=False)]
+    caption = (f"Ranked by the first numeric column, {RANKING_HEADER}; beside it the same RMSE over the "
+               f"transient ({_metrics.WINDOWS[0][1]}) and the steady state ({_metrics.WINDOWS[1][1]}), mean over "
+               "runs and both joints.")
+    return [*out, "", caption, "", *note, f"Further metrics (same order; {spread}):", "",
+            *md_table(head2, rows2, escape=False)]
 
 
 TUNED_SUFFIX = "-tuned"
@@ -259,9 +295,9 @@ TUNED_SUFFIX = "-tuned"
 
 def _effort(s: Summary | None) -> list[str]:
     if s is None:
-        return ["-", "-", "-"]
+        return ["-"] * (3 + len(window_metrics()))
     chat = _metrics.metric("chattering_Nm")
-    return [cell(s.score, s.score_std, s.n, _metrics.metric(SCORE).fmt), fmt(s.peak_torque, "{:.1f}"),
+    return [cell(s.score, s.score_std, s.n, _metrics.metric(SCORE).fmt), *window_cells(s), fmt(s.peak_torque, "{:.1f}"),
             fmt(float(s.mean[chat.column].mean()), chat.fmt)]
 
 
@@ -276,7 +312,8 @@ def tuned_section(plan: Plan, ranked: dict[str, list[Summary]]) -> list[str]:
              "within its own starting config's effort budget on light-arm: peak |torque| and chattering no higher than "
              "those of `<name>` there (see the header of configs/controllers/<name>-tuned.yaml). On other scenarios "
              "a tuned controller may exceed that budget: the peak torque is shown so that a reader sees it. Mean RMSE "
-             "as in the tables above; peak |tau| = max over runs, joints and steps [N m]; chattering = mean over runs "
+             "as in the tables above (the tuned ones ranked by the whole episode's, beside its first 1 s and "
+             "after 1 s); peak |tau| = max over runs, joints and steps [N m]; chattering = mean over runs "
              "and joints of the torque's total variation [N m].", ""]
     for sc in plan.scenarios:
         ss = ranked.get(sc.name, [])
@@ -286,13 +323,15 @@ def tuned_section(plan: Plan, ranked: dict[str, list[Summary]]) -> list[str]:
         by_name = {s.controller: s for s in ss}
         rows = [[md_escape(s.controller[: -len(TUNED_SUFFIX)]), *_effort(by_name.get(s.controller[: -len(TUNED_SUFFIX)])),
                  *_effort(s)] for s in sorted(here, key=lambda s: s.controller)]
-        head = ["controller", "default: mean RMSE [deg]", "default: peak abs tau [N m]", "default: chattering [N m]",
-                "tuned: mean RMSE [deg]", "tuned: peak abs tau [N m]", "tuned: chattering [N m]"]
+        head = ["controller", *[f"{who}: {h}" for who in ("default", "tuned") for h in
+                                ("mean RMSE, whole episode [deg]", *window_headers(), "peak abs tau [N m]",
+                                 "chattering [N m]")]]
         lines += [f"### {md_escape(sc.name)}", "", *md_table(head, rows, escape=False), "",
                   "Ranking of the tuned controllers:", "",
-                  *md_table(["rank", "controller", "mean RMSE [deg]", "peak abs tau [N m]", "chattering [N m]"],
+                  *md_table(["rank", "controller", RANKING_HEADER, *window_headers(), "peak abs tau [N m]",
+                             "chattering [N m]"],
                             [[str(r), md_escape(s.controller), *_effort(s)] for r, s in enumerate(here, 1)],
-                            "rlrrr", escape=False), ""]
+                            "rl" + "r" * (3 + len(window_metrics())), escape=False), ""]
     return lines
 
 
@@ -315,7 +354,9 @@ def leaderboard_md(plan: Plan, ranked: dict[str, list[Summary]], prov: dict, sec
     lines = [f"# {title}", "",
              f"Generated by `{generator}`; do not edit by hand. Every controller runs every "
              "scenario as one batch (all seeds and initial conditions as rows of the native vector env). "
-             "Ranked per scenario by the mean over runs of the mean of both joints' RMSE (Eq. 58); a "
+             "Ranked per scenario by the mean over runs of the mean of both joints' RMSE (Eq. 58) over the whole "
+             f"episode, shown beside the same RMSE over the transient ({_metrics.WINDOWS[0][1]}) and the steady "
+             f"state ({_metrics.WINDOWS[1][1]}); a "
              "controller whose episode terminated early ranks last. Cells: mean ± sample std over the "
              "runs (seeds x initial conditions); the value alone where a scenario has a single run.", ""]
     lines += provenance_lines(prov)

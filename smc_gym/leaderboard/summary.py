@@ -5,9 +5,11 @@ the per-row metrics a second way.
 
 A trained agent's result holds the rows of every training seed (``res.train_seed``). Its score is the mean
 over training seeds of each seed's score (mean over that seed's runs of the mean of both joints' RMSE),
-with a percentile bootstrap 95% interval over the training seeds (:func:`bootstrap_ci`: 10,000 resamples
-of the seeds, numpy ``default_rng(0)``, so deterministic) and, from :data:`IQM_MIN_SEEDS` seeds on, the
-interquartile mean over seeds (:func:`iqm`, as rliable recommends). Its other means pool every seed's runs.
+with its interval from :func:`smc_gym.leaderboard.stats.interval` (below 5 seeds the range [min, max] of the
+seeds' scores, labelled "range of n seeds"; from 5 on a 95% bootstrap stratified by seed over the seeds and
+their runs, 10,000 resamples, numpy ``default_rng(0)``, so deterministic) and, from :data:`IQM_MIN_SEEDS`
+seeds on, the interquartile mean over seeds (:func:`iqm`, as rliable recommends). Its other means pool
+every seed's runs.
 """
 from __future__ import annotations
 
@@ -18,14 +20,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import metrics as _metrics
+from . import stats as _stats
 
 __all__ = ["BOOTSTRAP_RESAMPLES", "IQM_MIN_SEEDS", "SCORE", "Summary", "bootstrap_ci", "find", "iqm", "rank",
            "summarize"]
 
 #: the ranking metric: mean over runs of the mean of both joints' value (lower is better)
 SCORE = "rmse_deg"
-BOOTSTRAP_RESAMPLES = 10_000
-IQM_MIN_SEEDS = 5  #: the interquartile mean is reported from this many training seeds on
+BOOTSTRAP_RESAMPLES = _stats.BOOTSTRAP_RESAMPLES
+IQM_MIN_SEEDS = _stats.MIN_SEEDS_95  #: the interquartile mean is reported from this many training seeds on
 
 
 def bootstrap_ci(values, level: float = 0.95, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> tuple[float, float]:
@@ -43,12 +46,8 @@ def bootstrap_ci(values, level: float = 0.95, n_resamples: int = BOOTSTRAP_RESAM
 
 def iqm(values) -> float:
     """Interquartile mean: the mean of the middle half after dropping floor(n / 4) values at each end
-    (scipy.stats.trim_mean(x, 0.25), rliable's IQM)."""
-    x = np.sort(np.asarray(values, dtype=np.float64).ravel())
-    if len(x) == 0:
-        raise ValueError("iqm: no values")
-    k = len(x) // 4
-    return float(x[k:len(x) - k].mean())
+    (:func:`smc_gym.leaderboard.stats.iqm`: scipy.stats.trim_mean(x, 0.25), rliable's IQM)."""
+    return _stats.iqm(values)
 
 
 @dataclass(frozen=True)
@@ -67,7 +66,8 @@ class Summary:
     note: str = ""
     train_seeds: tuple = ()  #: training seeds of an agent (empty for a fixed controller)
     seed_scores: tuple = ()  #: score of each training seed (same order)
-    score_ci: tuple = (math.nan, math.nan)  #: bootstrap 95% interval of ``score`` over training seeds
+    score_ci: tuple = (math.nan, math.nan)  #: interval of ``score`` over training seeds (``score_ci_label``)
+    score_ci_label: str = ""  #: what ``score_ci`` is: 'range of 3 seeds', '95% bootstrap interval, n = 5 seeds'
     score_iqm: float = math.nan  #: interquartile mean of ``seed_scores`` (from IQM_MIN_SEEDS seeds on)
     peak_torque: float = math.nan  #: [N m] max |tau| over the runs, joints and steps (nan: not recorded)
 
@@ -113,9 +113,12 @@ def summarize(res, rows: np.ndarray | None = None) -> Summary:
     train = getattr(res, "train_seed", None)
     if train is not None and len(rows):
         seeds = tuple(int(k) for k in dict.fromkeys(train[rows].tolist()))  # in row order
-        per_seed = tuple(float(score_rows[train[rows] == k].mean()) for k in seeds)
+        strata = [score_rows[train[rows] == k] for k in seeds]
+        per_seed = tuple(float(x.mean()) for x in strata)
         score = float(np.mean(per_seed))
-        extra.update(train_seeds=seeds, seed_scores=per_seed, score_ci=bootstrap_ci(per_seed),
+        iv = _stats.interval(strata) if len(seeds) > 1 else None
+        extra.update(train_seeds=seeds, seed_scores=per_seed,
+                     score_ci=(iv.lo, iv.hi) if iv else (math.nan, math.nan), score_ci_label=iv.label if iv else "",
                      score_iqm=iqm(per_seed) if len(seeds) >= IQM_MIN_SEEDS else math.nan)
     return Summary(res.scenario, res.controller, len(rows), mean, std, n_inf, score, score_std,
                    len(terminated), note, **extra)
