@@ -43,7 +43,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .config_io import ConfigError
-from .leaderboard import budget, page, report
+from .leaderboard import budget, page, report, stats
 from .leaderboard.plan import DEFAULT_SEEDS, SWEEP_ERRORS, EvalError, Job, Plan, PlanRequest, build_plan
 from .leaderboard.run import RunResult, run_all, run_batch
 from .leaderboard.summary import rank
@@ -129,14 +129,18 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
         (staging / "figures").mkdir(exist_ok=True)
         figure_names = paper_figures.make_figures(results, plan.bounds, staging / "figures", plan.settle_threshold_deg, jobs)
         written += [Path("figures") / name for name in figure_names]
+    results_text = report.results_csv(plan, results)
+    extra_figures = stats.write_figures(results_text, staging / "figures") if figures else []
+    written += [Path("figures") / name for name, _caption in extra_figures]
     has_sweep = any(len(r.sweep_rows) for r in results)
     link = ["## Paper check", "", "The paper's Table 1 beside ours (under both readings of its unit) and a verdict on "
             "each claim of its simulation section: [paper_check.md](paper_check.md)."
             + (" Settling sweep data: settling_sweep.csv." if has_sweep else ""), ""]
     files = {
-        "results.csv": report.results_csv(plan, results),
+        "results.csv": results_text,
         "provenance.json": report.provenance_json(prov),
-        "leaderboard.md": report.leaderboard_md(plan, ranked, prov, link, captions(figure_names), generator=PROG),
+        "leaderboard.md": report.leaderboard_md(plan, ranked, prov, [*stats.aggregate_section(results_text), *link],
+                                                [*captions(figure_names), *extra_figures], generator=PROG),
         "paper_check.md": paper_check_md(gather(plan, results, robustness), prov, generator=PROG),
     }
     if has_sweep:

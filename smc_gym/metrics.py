@@ -75,9 +75,10 @@ __all__ = [
 #: the rest the tracking under the disturbance; a slower policy's late convergence shows in its steady figure.
 TRANSIENT_WINDOW_S = 1.0
 
-#: the two declared windows of every episode, (metric-window key, what it is): every table and sentence that
-#: reports one reports the other (tests/test_windows.py)
-WINDOWS = (("transient", f"first {TRANSIENT_WINDOW_S:g} s"), ("steady", f"after {TRANSIENT_WINDOW_S:g} s"))
+#: the two declared windows of every episode, (metric-window key, table label, phrase in a sentence): every
+#: table and sentence that reports one reports the other (tests/test_windows.py)
+WINDOWS = (("transient", f"first {TRANSIENT_WINDOW_S:g} s", f"in the first {TRANSIENT_WINDOW_S:g} s"),
+           ("steady", f"after {TRANSIENT_WINDOW_S:g} s", f"after {TRANSIENT_WINDOW_S:g} s"))
 
 
 #: [deg] default settling band: |e| < 0.5 deg. On case1 (heavy arm, the paper's disturbance) proposed and
@@ -299,9 +300,9 @@ METRICS: tuple[Metric, ...] = (
 """The registry: adding a metric is one entry here (the CSV column and the report tables follow)."""
 
 METRICS += tuple(
-    Metric(f"rmse_{key}_deg", "deg", f"RMSE {text}", f"RMSE (Eq. 58) over the {key} window: the {text} of the episode",
+    Metric(f"rmse_{key}_deg", "deg", f"RMSE {text}", f"RMSE (Eq. 58) {phrase} of the episode ({key} window)",
            Total(lambda c: c.e * c.e, _deg_rms, window=key), table="window")
-    for key, text in WINDOWS)
+    for key, text, phrase in WINDOWS)
 """The transient and steady-state RMSE (:data:`WINDOWS`): table "window", shown beside the ranking column."""
 
 #: steps a :class:`MetricStream` buffers before it reduces them: its memory is

@@ -3,8 +3,10 @@
 Two blocks of README.md are generated, each between HTML comment markers:
 
 - ``<!-- leaderboard-table:begin -->`` ... ``end``: one row per policy (in case1's rank order), one column
-  per scenario, the mean RMSE [deg] and the rank on that scenario, read from leaderboard/leaderboard.md
-  (``python -m smc_gym.evaluate`` writes it); an agent's cell is its mean over training seeds;
+  per scenario, the whole-episode mean RMSE [deg] (the ranking column) and the rank on that scenario, then the
+  RMSE over the transient and the steady state (:data:`smc_gym.metrics.WINDOWS`; left out for a leaderboard.md
+  written before they were recorded), read from leaderboard/leaderboard.md (``python -m smc_gym.evaluate``
+  writes it); an agent's cell is its mean over training seeds;
 - ``<!-- bench:begin -->`` ... ``end``: leaderboard/bench.md (``python -m smc_gym.bench``) without its
   title.
 
@@ -17,42 +19,61 @@ import re
 import sys
 from pathlib import Path
 
+from .metrics import WINDOWS
+
 __all__ = ["SCENARIO_ORDER", "bench_block", "leaderboard_table", "main", "update"]
 
 #: the columns of the summary table, in this order (scenarios absent from leaderboard.md are left out)
 SCENARIO_ORDER = ("case1", "case2", "light-arm", "mismatch", "randomized", "table1-radians", "initial-conditions")
-_NOT_SCENARIOS = {"Tuned at equal effort", "Paper check", "Figures"}
+_NOT_SCENARIOS = {"Tuned at equal effort", "Paper check", "Figures", "Normalized aggregate"}
 
 
-def _ranked_tables(text: str) -> dict[str, dict[str, tuple[int, str]]]:
-    """{scenario: {policy: (rank, mean RMSE cell)}} from leaderboard.md's ranked tables."""
+def _ranked_tables(text: str) -> dict[str, dict[str, tuple[int, str, tuple[str, ...]]]]:
+    """{scenario: {policy: (rank, mean RMSE cell, (transient, steady) cells or ())}} from leaderboard.md's ranked
+    tables (the window cells are those of the columns headed by the labels of :data:`smc_gym.metrics.WINDOWS`)."""
     out = {}
     for sec in re.split(r"^## ", text, flags=re.M)[1:]:
         name = sec.splitlines()[0].strip()
         if name in _NOT_SCENARIOS:
             continue
-        table = {}
+        table, where = {}, ()
         for line in sec.splitlines():
             cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if line.startswith("| rank |"):
+                found = [next((i for i, c in enumerate(cells) if f"RMSE {label} [" in c), None) for _k, label, _p in WINDOWS]
+                where = tuple(found) if None not in found else ()
             if line.startswith("| ") and len(cells) >= 3 and cells[0].isdigit():
-                table[cells[1]] = (int(cells[0]), cells[2])
+                table[cells[1]] = (int(cells[0]), cells[2], tuple(cells[i] for i in where))
         if table:
             out[name] = table
     return out
 
 
+def _number(cell: str) -> str:
+    return cell.split(" [")[0].split(" ±")[0]
+
+
 def leaderboard_table(text: str) -> str:
-    """The README's summary table from the text of leaderboard.md."""
+    """The README's summary table from the text of leaderboard.md: per scenario the whole-episode mean RMSE (the
+    ranking column) and its rank, then, where leaderboard.md reports them, the transient / steady-state RMSE."""
     scen = _ranked_tables(text)
     if "case1" not in scen:
         raise ValueError("leaderboard.md has no ranked case1 table")
     cols = [s for s in SCENARIO_ORDER if s in scen]
-    lines = ["| controller | " + " | ".join(cols) + " |", "| --- | " + " | ".join("---:" for _ in cols) + " |"]
+    windows = all(r[2] for s in cols for r in scen[s].values())
+    lines = []
+    if windows:
+        lines += [f"Each cell: mean RMSE of both joints over the whole episode [deg] (the ranking column; rank), then "
+                  f"over the {WINDOWS[0][1]} / {WINDOWS[1][1]} (transient / steady state).", ""]
+    lines += ["| controller | " + " | ".join(cols) + " |", "| --- | " + " | ".join("---:" for _ in cols) + " |"]
     for name in sorted(scen["case1"], key=lambda c: scen["case1"][c][0]):
         cells = []
         for s in cols:
             r = scen[s].get(name)
-            cells.append("-" if r is None else f"{r[1].split(' [')[0].split(' ±')[0]} ({r[0]})")
+            if r is None:
+                cells.append("-")
+            else:
+                cells.append(f"{_number(r[1])} ({r[0]})" + (f"; {' / '.join(map(_number, r[2]))}" if windows else ""))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -283,7 +283,7 @@ def scenario_tables(summaries: Sequence[Summary]) -> list[str]:
     spread = "the value of the single run" if n == 1 else "mean ± std over the same runs"
     note = ([SEEDS_NOTE.format(n=BOOTSTRAP_RESAMPLES, iqm=IQM_MIN_SEEDS), ""]
             if any(len(s.train_seeds) > 1 for s in summaries) else [])
-    caption = (f"Ranked by the first numeric column, {RANKING_HEADER}; beside it the same RMSE over the "
+    caption = (f"Ranked by the column '{RANKING_HEADER}'; beside it the same RMSE over the "
                f"transient ({_metrics.WINDOWS[0][1]}) and the steady state ({_metrics.WINDOWS[1][1]}), mean over "
                "runs and both joints.")
     return [*out, "", caption, "", *note, f"Further metrics (same order; {spread}):", "",

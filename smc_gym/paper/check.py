@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..leaderboard.report import arm_text, cell, fmt, md_escape, md_table, pair, provenance_lines
+from ..metrics import TRANSIENT_WINDOW_S, WINDOWS
 from ..references import make_reference
 from . import zhang2022 as paper
 from .claims import CLAIMS, READING_MAX_DEV, READING_MAX_RATIO_DEV, Table1Fit, judge, table1_reading, tracking_time_finding
@@ -31,14 +32,24 @@ def _degrees_table(ev: Evidence) -> list[str]:
     for c, label in paper.CONTROLLERS.items():
         (pr, pa), s = paper.TABLE1[c], ss[c]
         if s is None:
-            rows.append([label, pair(pr), "not run", pair(pa), "not run", "", ""])
+            rows.append([label, pair(pr), "not run", pair(pa), "not run", "", "", *[""] * len(WINDOWS)])
             continue
         ratio = "/".join(f"{s.mean['rmse_deg'][j] / pr[j]:.2f}" for j in range(2))
         rows.append([label, pair(pr), _pm_pair(s, "rmse_deg"), pair(pa), _pm_pair(s, "aae_deg"), ratio,
-                     pair(s.mean["rmse_2nd_half_deg"])])
+                     pair(s.mean["rmse_2nd_half_deg"]), *_window_pairs(s)])
     lines += md_table(["controller", "paper RMSE j1/j2", "ours RMSE j1 / j2", "paper AAE j1/j2", "ours AAE j1 / j2",
-                       "ours / paper RMSE j1/j2", "ours RMSE, 2nd half only, j1/j2"], rows, "lrrrrrr")
+                       "ours / paper RMSE j1/j2", "ours RMSE, 2nd half only, j1/j2", *_window_heads()], rows,
+                      "lrrrrrr" + "r" * len(WINDOWS))
     return [*lines, "", _steady_state_note(ev, ss), ""]
+
+
+def _window_heads() -> list[str]:
+    return [f"ours RMSE, {text} only, j1/j2" for _key, text, _phrase in WINDOWS]
+
+
+def _window_pairs(s) -> list[str]:
+    """The transient and steady-state RMSE j1/j2 of a summary ('-' where the run has no such column)."""
+    return [pair(s.mean[f"rmse_{key}_deg"]) if f"rmse_{key}_deg" in s.mean else "-" for key, _text, _p in WINDOWS]
 
 
 def _steady_state_note(ev: Evidence, ss: dict) -> str:
@@ -55,8 +66,9 @@ def _steady_state_note(ev: Evidence, ss: dict) -> str:
     e0 = ev.e0.get(paper.CASE2)
     e0_text = f"e0 = {pair(e0, '{:.3g}')} rad" if e0 is not None else "our initial error"
     note = (f"Our whole-episode RMSE is dominated by the transient from our initial error ({e0_text}); the paper "
-            "states neither its initial error nor its horizon. The last column is the RMSE of the second half alone "
-            "(the steady state under disturbance and noise).")
+            "states neither its initial error nor its horizon. The 2nd-half column is the RMSE of the second half alone "
+            "(the steady state under disturbance and noise); the two columns after it split the episode at "
+            f"{TRANSIENT_WINDOW_S:g} s into the transient ({WINDOWS[0][1]}) and the steady state ({WINDOWS[1][1]}).")
     if between:
         note += (f" The paper's value lies between our steady-state and whole-episode RMSE for {len(between)} of "
                  f"{2 * sum(v is not None for v in ss.values())} entries ({', '.join(between)})")
@@ -201,29 +213,49 @@ BASELINES = ("computed-torque", "pid", "super-twisting")
 
 def _baselines(ev: Evidence) -> list[str]:
     """Where the paper's controller (its own gains) stands against the textbook baselines, per scenario."""
-    rows, beaten_by = [], {b: 0 for b in BASELINES}
+    rows = []
+    beaten_by = {b: {w: 0 for w in ("whole", *(k for k, _t, _p in WINDOWS))} for b in BASELINES}
     scenarios = [sc for sc, ranked in ev.ranked.items() if any(s.controller == "proposed" for s in ranked)
                  and any(s.controller in BASELINES for s in ranked)]
     if not scenarios:
         return []
     for sc in scenarios:
         by = {s.controller: s for s in ev.ranked[sc]}
-        mine = by["proposed"].rank_key
-        cells = [fmt(by["proposed"].score, "{:.4f}")]
+        mine = by["proposed"]
+        cells = [_window_cell(mine)]
         for b in BASELINES:
             if b not in by:
                 cells.append("-")
                 continue
-            cells.append(fmt(by[b].score, "{:.4f}"))
-            beaten_by[b] += by[b].rank_key < mine
+            cells.append(_window_cell(by[b]))
+            beaten_by[b]["whole"] += by[b].rank_key < mine.rank_key
+            for key, _text, _phrase in WINDOWS:
+                beaten_by[b][key] += _window_score(by[b], key) < _window_score(mine, key)
         rows.append([sc, *cells])
     n = len(scenarios)
-    verdict = "; ".join(f"{b} beats it on {k} of {n}" for b, k in beaten_by.items())
+    verdict = "; ".join(f"{b} beats it on {k['whole']} of {n} over the whole episode ("
+                        + ", ".join(f"{k[key]} of {n} {phrase}" for key, _text, phrase in WINDOWS) + ")"
+                        for b, k in beaten_by.items())
     return ["## Against the textbook baselines", "",
             "The paper compares its controller with three sliding-mode controllers of its own choosing. Beside "
             "the textbook baselines, at the paper's gains and the baselines' documented defaults (mean RMSE of "
-            f"both joints, deg, whole episode; ranking as in leaderboard.md): {verdict} scenarios.", "",
-            *md_table(["scenario", "proposed", *BASELINES], rows, "l" + "r" * (1 + len(BASELINES))), ""]
+            "both joints, deg; the whole episode ranks, as in leaderboard.md, and the transient "
+            f"({WINDOWS[0][1]}) and steady state ({WINDOWS[1][1]}) are compared the same way): {verdict} "
+            "scenarios.", "",
+            *md_table(["scenario", *[f"{c}: whole (ranking) ; {WINDOWS[0][1]} / {WINDOWS[1][1]}"
+                                     for c in ("proposed", *BASELINES)]], rows, "l" + "r" * (1 + len(BASELINES))), ""]
+
+
+def _window_score(s, key: str) -> float:
+    """Mean over runs and both joints of the RMSE over window ``key`` (inf when not recorded: never better)."""
+    col = f"rmse_{key}_deg"
+    v = float(np.mean(s.mean[col])) if col in s.mean else float("inf")
+    return v if np.isfinite(v) else float("inf")
+
+
+def _window_cell(s) -> str:
+    """'whole ; transient / steady' of a summary [deg]."""
+    return f"{fmt(s.score, '{:.4f}')} ; " + " / ".join(fmt(_window_score(s, k), "{:.4f}") for k, _t, _p in WINDOWS)
 
 
 def paper_check_md(ev: Evidence, prov: dict, generator: str = "python -m smc_gym.evaluate") -> str:
