@@ -79,8 +79,8 @@ def _steady_state_note(ev: Evidence, ss: dict) -> str:
     return note.rstrip(".") + "."
 
 
-def _fit_tables(fit: Table1Fit) -> list[str]:
-    """The 16 numbers with their deviations, and the 12 ratios."""
+def _fit_tables(fit: Table1Fit, ev: Evidence | None = None) -> list[str]:
+    """The 16 numbers with their deviations (and, beside them, our RMSE over the two windows), and the 12 ratios."""
     rows = []
     for c, label in paper.CONTROLLERS.items():
         row = [label]
@@ -88,9 +88,16 @@ def _fit_tables(fit: Table1Fit) -> list[str]:
             keys = [(c, name, j) for j in (1, 2)]
             row += ["/".join(fmt(fit.paper[k], "{:.2f}") for k in keys), "/".join(fmt(fit.ours[k], "{:.2f}") for k in keys),
                     "/".join(f"{100 * fit.deviation[k]:.1f}%" for k in keys)]
+        s = ev.summary(fit.scenario, c) if ev is not None else None
+        row += [pair(s.mean[f"rmse_{key}_deg"], "{:.2f}") if s is not None and f"rmse_{key}_deg" in s.mean else "-"
+                for key, _text, _p in WINDOWS]
         rows.append(row)
     out = md_table(["controller", "paper RMSE j1/j2 [deg]", "ours RMSE j1/j2 [deg]", "deviation j1/j2",
-                    "paper AAE j1/j2 [deg]", "ours AAE j1/j2 [deg]", "deviation j1/j2"], rows, "lrrrrrr")
+                    "paper AAE j1/j2 [deg]", "ours AAE j1/j2 [deg]", "deviation j1/j2",
+                    *[f"ours RMSE, {text} only, j1/j2 [deg]" for _k, text, _p in WINDOWS]], rows,
+                   "lrrrrrr" + "r" * len(WINDOWS))
+    out += ["", f"Table 1 is compared with our whole-episode values; the last two columns are our RMSE over the "
+            f"transient ({WINDOWS[0][1]}) and the steady state ({WINDOWS[1][1]}) alone, for the same runs.", ""]
     rows2 = []
     for c, label in paper.CONTROLLERS.items():
         if c == paper.PROPOSED:
@@ -100,11 +107,23 @@ def _fit_tables(fit: Table1Fit) -> list[str]:
             keys = [(c, name, j) for j in (1, 2)]
             row += ["/".join(f"{fit.ratio_paper[k]:.3f}" for k in keys), "/".join(f"{fit.ratio_ours[k]:.3f}" for k in keys),
                     "/".join(f"{100 * fit.ratio_deviation[k]:.1f}%" for k in keys)]
+        row += [_window_ratio(ev, fit.scenario, c, key) for key, _text, _p in WINDOWS]
         rows2.append(row)
-    out += ["", "The ratios controller k / proposed (they do not depend on the unit):", ""]
+    out += ["The ratios controller k / proposed (they do not depend on the unit):", ""]
     out += md_table(["ratio", "paper RMSE j1/j2", "ours RMSE j1/j2", "deviation j1/j2", "paper AAE j1/j2",
-                     "ours AAE j1/j2", "deviation j1/j2"], rows2, "lrrrrrr")
+                     "ours AAE j1/j2", "deviation j1/j2", *[f"ours RMSE, {text} only, j1/j2" for _k, text, _p in WINDOWS]],
+                    rows2, "lrrrrrr" + "r" * len(WINDOWS))
     return out
+
+
+def _window_ratio(ev: Evidence | None, scenario: str, c: str, key: str) -> str:
+    """Our RMSE ratio controller c / proposed j1/j2 over window ``key`` ('-' where not recorded)."""
+    s, p = ((ev.summary(scenario, c), ev.summary(scenario, paper.PROPOSED)) if ev is not None else (None, None))
+    col = f"rmse_{key}_deg"
+    if s is None or p is None or col not in s.mean or col not in p.mean:
+        return "-"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return "/".join(fmt(float(s.mean[col][j] / p.mean[col][j]), "{:.3f}") for j in range(2))
 
 
 def _setting_text(ev: Evidence, name: str) -> str:
@@ -133,7 +152,7 @@ def _readings(ev: Evidence) -> list[str]:
         verdicts[name] = v
         lines += [f"### {title}, against {name}", "", f"Setting: {_setting_text(ev, name)}.", ""]
         if fit is not None:
-            lines += [*_fit_tables(fit), ""]
+            lines += [*_fit_tables(fit, ev), ""]
         lines += [f"Reproduced: **{v.label}**. {v.measured}.", ""]
     lines += ["### What each reading implies", "", _implication(verdicts[paper.CASE2], verdicts[paper.TABLE1_RADIANS]), ""]
     t = tracking_time_finding(ev)
