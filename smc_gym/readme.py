@@ -1,6 +1,6 @@
 """Keep the README's generated blocks current: ``python -m smc_gym.readme [--check]``.
 
-Two blocks of README.md are generated, each between HTML comment markers:
+Three blocks of README.md are generated, each between HTML comment markers:
 
 - ``<!-- leaderboard-table:begin -->`` ... ``end``: one row per policy (in case1's rank order), one column
   per scenario, the whole-episode mean RMSE [deg] (the ranking column) and the rank on that scenario, then the
@@ -8,7 +8,9 @@ Two blocks of README.md are generated, each between HTML comment markers:
   written before they were recorded), read from leaderboard/leaderboard.md (``python -m smc_gym.evaluate``
   writes it); an agent's cell is its mean over training seeds;
 - ``<!-- bench:begin -->`` ... ``end``: leaderboard/bench.md (``python -m smc_gym.bench``) without its
-  title.
+  title;
+- ``<!-- baselines:begin -->`` ... ``end``: the verdict of paper_check.md's section on the textbook baselines
+  (whole episode, and the transient and steady state beside it).
 
 The prose around them is written by hand. ``--check`` writes nothing and exits 1 when a block differs
 from what its source gives (the tests run it), 0 otherwise.
@@ -21,7 +23,7 @@ from pathlib import Path
 
 from .metrics import WINDOWS
 
-__all__ = ["SCENARIO_ORDER", "bench_block", "leaderboard_table", "main", "update"]
+__all__ = ["BASELINES_HEADING", "SCENARIO_ORDER", "baselines_block", "bench_block", "leaderboard_table", "main", "update"]
 
 #: the columns of the summary table, in this order (scenarios absent from leaderboard.md are left out)
 SCENARIO_ORDER = ("case1", "case2", "light-arm", "mismatch", "randomized", "table1-radians", "initial-conditions")
@@ -78,6 +80,18 @@ def leaderboard_table(text: str) -> str:
     return "\n".join(lines)
 
 
+BASELINES_HEADING = "## Against the textbook baselines"
+
+
+def baselines_block(text: str) -> str:
+    """The verdict paragraph of paper_check.md's section :data:`BASELINES_HEADING` (the paper's controller against
+    the textbook baselines, over the whole episode and both windows)."""
+    if BASELINES_HEADING not in text:
+        raise ValueError(f"paper_check.md has no section '{BASELINES_HEADING}'")
+    body = text.split(BASELINES_HEADING, 1)[1].strip()
+    return body.split("\n\n", 1)[0].strip()
+
+
 def bench_block(text: str) -> str:
     """bench.md without its title line."""
     return "\n".join(line for line in text.strip().splitlines() if not line.startswith("# ")).strip()
@@ -96,6 +110,7 @@ def update(root: Path) -> tuple[str, str]:
     readme = (root / "README.md").read_text(encoding="utf-8")
     new = _replace(readme, "leaderboard-table", leaderboard_table((root / "leaderboard" / "leaderboard.md").read_text()))
     new = _replace(new, "bench", bench_block((root / "leaderboard" / "bench.md").read_text()))
+    new = _replace(new, "baselines", baselines_block((root / "leaderboard" / "paper_check.md").read_text()))
     return readme, new
 
 

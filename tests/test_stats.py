@@ -141,3 +141,12 @@ def test_robustness_md_says_how_many_training_seeds_each_agent_ran():
     assert f"`ppo` seed {default} of 3 ({', '.join(map(str, seeds))})" in md and "not over training seeds" in md
     assert "pid` seed" not in md
     assert "Trained agents" not in robustness.robustness_md(rows[:2], "x", "case1", None)
+
+
+def test_poi_matrix_averages_over_the_scenarios_both_ran():
+    runs = pd.DataFrame({"controller": ["a", "a", "b", "b", "a", "b", "c"], "scenario": ["s", "s", "s", "s", "t", "t", "u"],
+                         "score": [1.0, 3.0, 2.0, 4.0, 1.0, 2.0, 0.0]})
+    P = st.poi_matrix(runs, ["a", "b", "c"])
+    # on s: pairs a<b: (1,2) (1,4) (3,4) = 3 of 4; on t: 1 of 1; mean 0.875; c shares no scenario with a or b
+    assert P[0, 1] == pytest.approx((3 / 4 + 1) / 2) and P[1, 0] == pytest.approx((1 / 4 + 0) / 2)
+    assert np.isnan(P[0, 2]) and P[2, 2] == 0.5

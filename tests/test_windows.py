@@ -130,11 +130,14 @@ def test_the_readme_block_built_from_it_reports_both_windows(small_run, tmp_path
     root = tmp_path / "checkout"
     (root / "leaderboard").mkdir(parents=True)
     shutil.copy(small_run / "leaderboard.md", root / "leaderboard" / "leaderboard.md")
+    shutil.copy(small_run / "paper_check.md", root / "leaderboard" / "paper_check.md")
     shutil.copy(ROOT / "leaderboard" / "bench.md", root / "leaderboard" / "bench.md")
     shutil.copy(ROOT / "README.md", root / "README.md")
     _old, new = readme.update(root)
     block = new.split("<!-- leaderboard-table:begin -->")[1].split("<!-- leaderboard-table:end -->")[0]
     assert window_problems(block) == [] and "(the ranking column; rank)" in block
+    verdict = new.split("<!-- baselines:begin -->")[1].split("<!-- baselines:end -->")[0]
+    assert verdict.count("beats it on") == 3 and conclusion_problems(verdict) == []
     row = next(line for line in block.splitlines() if line.startswith("| computed-torque |"))
     assert re.fullmatch(r"\| computed-torque \| [0-9.]+ \(1\); [0-9.]+ / [0-9.]+ \| [0-9.]+ \(1\); [0-9.]+ / [0-9.]+ \|", row)
     # the committed leaderboard.md predates the windows: its block keeps the whole-episode cells only

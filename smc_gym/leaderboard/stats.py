@@ -12,7 +12,8 @@ statistical precipice", the rliable library).
 * :func:`normalized_aggregate`: per group, each episode's score divided by a named reference policy's score on
   the same episode (scenario, seed, initial condition), aggregated as above with its interval.
 * :func:`performance_profile`: the fraction of runs with normalized score <= tau (lower is better).
-* :func:`probability_of_improvement`: P(X < Y) = U / (n m), U the Mann-Whitney statistic of (Y, X).
+* :func:`probability_of_improvement`: P(X < Y) = U / (n m), U the Mann-Whitney statistic of (Y, X);
+  :func:`poi_matrix` averages it over the scenarios both policies ran (rliable's per-task average).
 * :func:`write_figures`: both as PNGs from results.csv's rows (the evaluator's figures step).
 
 Scores here are errors (lower is better), in the unit of the score column (deg for RMSE).
@@ -43,6 +44,7 @@ __all__ = [
     "iqm",
     "normalized_aggregate",
     "performance_profile",
+    "poi_matrix",
     "probability_of_improvement",
     "run_scores",
     "stratified_bootstrap",
@@ -216,6 +218,19 @@ def probability_of_improvement(x, y) -> float:
     return float(u) / (len(x) * len(y))
 
 
+def poi_matrix(runs: pd.DataFrame, order: Sequence[str]) -> np.ndarray:
+    """P[i, j] = P(X_i < Y_j) per scenario (:func:`probability_of_improvement` of the two policies' run scores
+    there), averaged over the scenarios both ran (rliable's per-task average; nan if they share none)."""
+    by = {(c, s): g["score"].to_numpy() for (c, s), g in runs.groupby(["controller", "scenario"], sort=True)}
+    P = np.full((len(order), len(order)), np.nan)
+    for i, a in enumerate(order):
+        for j, b in enumerate(order):
+            both = sorted({s for c, s in by if c == a} & {s for c, s in by if c == b})
+            if both:
+                P[i, j] = float(np.mean([probability_of_improvement(by[a, s], by[b, s]) for s in both]))
+    return P
+
+
 # --- figures ---------------------------------------------------------------------------------------------
 PROFILE_FIGURE = "performance_profiles.png"
 POI_FIGURE = "probability_of_improvement.png"
@@ -269,7 +284,7 @@ def write_figures(results_csv: str, folder: Path, reference: str = REFERENCE) ->
         plt.close(fig)
         order = sorted(norm)
         k = len(order)
-        P = np.array([[probability_of_improvement(norm[a], norm[b]) for b in order] for a in order])
+        P = poi_matrix(run_scores(df), order)
         fig, ax = plt.subplots(figsize=(1.5 + 0.45 * k, 1.2 + 0.4 * k), dpi=100)
         im = ax.imshow(P, vmin=0, vmax=1, cmap="RdBu")
         for i in range(k):
@@ -289,7 +304,7 @@ def write_figures(results_csv: str, folder: Path, reference: str = REFERENCE) ->
                              f"seeds and training seeds) whose RMSE is at most tau x {reference}'s on the same "
                              "episode (Agarwal et al. 2021)"),
             (POI_FIGURE, "probability of improvement P(X < Y) = U / (n m) (Mann-Whitney U) of the whole-episode "
-                         f"RMSE normalized by {reference}'s, every pair of policies")]
+                         "RMSE per scenario, averaged over the scenarios both ran, every pair of policies")]
 
 
 def aggregate_section(results_csv: str, reference: str = REFERENCE, group_cols: Sequence[str] = ("controller",)
