@@ -306,8 +306,13 @@ def test_baselines_section_counts_who_beats_proposed_and_flips_at_equal_scores()
 
     ev = evidence(summ("case1", "proposed", 1.0), summ("case1", "computed-torque", 1.0 - EPS),
                   summ("case1", "pid", 1.0 + EPS), summ("light-arm", "proposed", 2.0),
-                  summ("light-arm", "computed-torque", 2.0 + EPS), summ("light-arm", "pid", 1.0))
+                  summ("light-arm", "computed-torque", 2.0 + EPS, rmse_transient_deg=[1.0 - EPS, 1.0 - EPS]),
+                  summ("light-arm", "pid", 1.0, rmse_steady_deg=[0.5, 0.5]))
     text = "\n".join(_baselines(ev))
-    assert "computed-torque beats it on 1 of 2; pid beats it on 1 of 2; super-twisting beats it on 0 of 2" in text
-    assert "| case1 | 1.0000 | 1.0000 | 1.0000 | - |" in text
+    # the whole episode (the ranking) and both windows, each counted the same way (all windows 1.0 but the two set)
+    assert ("computed-torque beats it on 1 of 2 over the whole episode (1 of 2 in the first 1 s, 0 of 2 after 1 s); "
+            "pid beats it on 1 of 2 over the whole episode (0 of 2 in the first 1 s, 1 of 2 after 1 s); "
+            "super-twisting beats it on 0 of 2 over the whole episode (0 of 2 in the first 1 s, 0 of 2 after 1 s)") in text
+    assert "| case1 | 1.0000 ; 1.0000 / 1.0000 | 1.0000 ; 1.0000 / 1.0000 | 1.0000 ; 1.0000 / 1.0000 | - |" in text
+    assert "| light-arm | 2.0000 ; 1.0000 / 1.0000 | 2.0000 ; 1.0000 / 1.0000 | 1.0000 ; 1.0000 / 0.5000 | - |" in text
     assert _baselines(evidence(summ("case1", "proposed", 1.0))) == []  # no baseline ran: no section

@@ -209,3 +209,21 @@ def test_the_normalized_aggregate_in_leaderboard_md_is_recomputed_from_results_c
         assert (value, lo, hi) == pytest.approx((r["value"], r["lo"], r["hi"]), abs=1e-3) and label == r["label"]
     assert written["Normalized aggregate", "ppo"][3] == "range of 3 seeds"
     assert written["Normalized aggregate", st.REFERENCE][:3] == (1.0, 1.0, 1.0)
+
+
+def test_the_case1_ranking_claim_gives_both_windows_beside_the_whole_episode():
+    from smc_gym.leaderboard.summary import Summary
+    from smc_gym.paper import claims
+    from smc_gym.paper.evidence import Evidence
+
+    def summ(c, score, tr, sd):
+        mean = {x.column: np.array([score, score]) for x in m.METRICS}
+        mean.update(rmse_transient_deg=np.array([tr, tr]), rmse_steady_deg=np.array([sd, sd]))
+        return Summary("case1", c, 1, mean, {k: np.full(2, np.nan) for k in mean}, {k: np.zeros(2, int) for k in mean},
+                       score, float("nan"), 0)
+
+    ss = [summ("proposed", 1.0, 3.0, 0.25), summ("controller2", 2.0, 5.0, 0.125), summ("controller3", 3.0, 6.0, 0.5),
+          summ("controller4", 4.0, 7.0, 0.75)]
+    v = claims.case1_ranking(Evidence(0.5, {"case1": ss}))
+    assert "first 1 s / after 1 s: proposed 3.0000 / 0.2500, controller2 5.0000 / 0.1250" in v.measured
+    assert v.measured.startswith("whole-episode mean RMSE proposed 1.0000 < controller2 2.0000")

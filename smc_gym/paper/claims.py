@@ -102,6 +102,16 @@ def _order_text(ordered: list[Summary]) -> str:
     return " < ".join(f"{s.controller} {fmt(s.score if not s.n_terminated else np.inf)}" for s in ordered)
 
 
+def _windows_text(ordered: list[Summary]) -> str:
+    """'first 1 s / after 1 s: proposed 4.2 / 0.02, ...': the mean RMSE over both windows (metrics.WINDOWS)."""
+    from ..metrics import WINDOWS
+
+    cols = [f"rmse_{key}_deg" for key, _t, _p in WINDOWS]
+    cells = [f"{s.controller} " + " / ".join(fmt(float(np.mean(s.mean[c]))) if c in s.mean else "-" for c in cols)
+             for s in ordered]
+    return f"{' / '.join(text for _k, text, _p in WINDOWS)}: {', '.join(cells)}"
+
+
 def _ours(ev: Evidence, name: str | None, more: str = "") -> str:
     """' (ours: heavy arm, p = [...]; more)', or ' (more)' when the scenario is not known."""
     sc = ev.scenarios.get(name) if name else None
@@ -123,7 +133,8 @@ def case1_ranking(ev: Evidence) -> Verdict:
     order = _ordered(ss)
     ok = [s.controller for s in order[:2]] == [paper.PROPOSED, "controller2"]
     speed = ", ".join(f"{s.controller} {pair(s.mean['settling_time_s'], '{:.3f}')} s" for s in order)
-    measured = f"{_order_text(order)} deg; settling j1/j2 (|e| < {ev.threshold_deg:g} deg): {speed}"
+    measured = (f"whole-episode mean RMSE {_order_text(order)} deg ({_windows_text(order)} deg); settling j1/j2 "
+                f"(|e| < {ev.threshold_deg:g} deg): {speed}")
     why = "" if ok else (f"the paper's arm [34] and initial error are not given{_ours(ev, paper.CASE1)}; "
                          "the ranking depends on both")
     return Verdict(ok, measured, why)
