@@ -511,7 +511,8 @@ def test_every_training_seed_runs_and_the_agent_is_one_entry(tmp_path):
     assert sorted({r["train_seed"] for r in rows if r["controller"] == "residual-sac"}) == sorted(map(str, seeds))
     assert {r["train_seed"] for r in rows if r["controller"] != "residual-sac"} == {""}
     md = (tmp_path / "a" / "leaderboard.md").read_text()
-    assert f"({len(seeds)} seeds" in md and "bootstrap 95% interval" in md
+    label = f"(range of {len(seeds)} seeds)" if len(seeds) < 5 else f"(95% bootstrap interval, n = {len(seeds)} seeds, IQM"
+    assert label in md and "no confidence level is claimed" in md
     assert md.count("| residual-sac |") == 2  # one entry in the ranked and in the further table
     tuned = md.split("## Tuned at equal effort")[1]
     assert "| proposed |" in tuned and "| 1 | proposed-tuned |" in tuned
