@@ -103,7 +103,6 @@ class Chunk:
     prev_tau: np.ndarray
     dt: float
     threshold: float
-
     transient_steps: int = 0  #: [steps] length of the transient window (TRANSIENT_WINDOW_S / dt)
 
     def window(self, which: str) -> np.ndarray:
@@ -115,7 +114,11 @@ class Chunk:
             return inside
         if which == "second_half":
             return inside & (self.k >= self.n // 2)
-        return inside & ((self.k < self.transient_steps) if which == "transient" else (self.k >= self.transient_steps))
+        if which == "transient":
+            return inside & (self.k < self.transient_steps)
+        if which == "steady":
+            return inside & (self.k >= self.transient_steps)
+        raise ValueError(f"unknown window {which!r}; known: episode, second_half, transient, steady")
 
 
 @dataclass(frozen=True)
