@@ -139,7 +139,7 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
     files = {
         "results.csv": results_text,
         "provenance.json": report.provenance_json(prov),
-        "leaderboard.md": report.leaderboard_md(plan, ranked, prov, [*stats.aggregate_section(results_text), *link],
+        "leaderboard.md": report.leaderboard_md(plan, ranked, prov, [*report.aggregate_section(results_text), *link],
                                                 [*captions(figure_names), *extra_figures], generator=PROG),
         "paper_check.md": paper_check_md(gather(plan, results, robustness), prov, generator=PROG),
     }

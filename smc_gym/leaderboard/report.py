@@ -26,6 +26,7 @@ import numpy as np
 from .. import metrics as _metrics
 from ..metrics import Metric
 from ..provenance import portable_command, versions
+from . import stats as _stats
 from .plan import Plan
 from .summary import BOOTSTRAP_RESAMPLES, IQM_MIN_SEEDS, SCORE, Summary
 
@@ -392,3 +393,44 @@ def arm_text(sc) -> str:
     p = sc.plant().params
     values = ", ".join(f"{getattr(p, 'p' + str(i)):g}" for i in range(1, 6))
     return f"{sc.arm if isinstance(sc.arm, str) else 'custom'} arm, p = [{values}]"
+
+
+def aggregate_section(results_csv: str, reference: str = _stats.REFERENCE,
+                      group_cols: Sequence[str] = ("controller",)) -> list[str]:
+    """leaderboard.md's "Normalized aggregate" section: per group, the whole-episode RMSE (the ranking column)
+    and the RMSE over the transient and the steady state, each run's divided by ``reference``'s on the same
+    episode, aggregated by :func:`normalized_aggregate` with its labelled interval; [] when the reference did
+    not run."""
+    import pandas as pd
+
+    from .stats import MIN_SEEDS_95, PROFILE_WINDOWS, normalized_aggregate, run_scores
+
+    df = pd.read_csv(io.StringIO(results_csv))
+    if reference not in set(df["controller"]):
+        return []
+    cols = [(c, what) for c, what in PROFILE_WINDOWS if c in df.columns]
+    aggs = [normalized_aggregate(run_scores(df, c, [g for g in group_cols if g != "controller"]), reference,
+                                 group_cols) for c, _ in cols]
+    first = aggs[0].sort_values(["value", *group_cols]).reset_index(drop=True)
+    rest = [a.set_index(list(group_cols)) for a in aggs[1:]]
+
+    def cell(r) -> str:
+        text = f"{r['value']:.3f} [{r['lo']:.3f}, {r['hi']:.3f}] ({r['label']}"
+        return text + (f", IQM {r['iqm']:.3f})" if math.isfinite(r["iqm"]) else ")")
+
+    rows = []
+    for rank, r in first.iterrows():
+        key = tuple(r[g] for g in group_cols)
+        key = key if len(key) > 1 else key[0]
+        rows.append([str(rank + 1), *[md_escape(r[g]) for g in group_cols], cell(r),
+                     *[cell(a.loc[key]) if key in a.index else "-" for a in rest], str(int(r["n_episodes"]))])
+    head = ["rank", *group_cols, *[f"RMSE / {reference}'s, {what}" for _c, what in cols], "episodes"]
+    return ["## Normalized aggregate", "",
+            f"Each run's RMSE divided by `{reference}`'s on the same episode (scenario, seed, initial condition), "
+            "then the mean over training seeds of each seed's mean over its episodes (1 = as good as the reference, "
+            "lower is better), over every scenario of this run. Ranked by the whole episode's; beside it the same "
+            f"ratio over the transient ({PROFILE_WINDOWS[1][1]}) and the steady state ({PROFILE_WINDOWS[2][1]}). "
+            f"[lo, hi]: below {MIN_SEEDS_95} seeds (or, for a fixed controller, episodes) the range of the seeds' "
+            f"(episodes') values, from {MIN_SEEDS_95} on a 95% bootstrap interval stratified by training seed "
+            "(smc_gym.leaderboard.stats), each labelled with its n.", "",
+            *md_table(head, rows, "r" + "l" * len(group_cols) + "r" * (len(cols) + 1), escape=False), ""]
