@@ -115,3 +115,161 @@ def test_noise_config():
     assert not NoiseConfig().enabled and NoiseConfig(sigma_dq=(0.0, 0.1)).enabled
     with pytest.raises(ConfigError, match="sigma_dq"):
         NoiseConfig(sigma_dq=(-1.0, 0.0))
+
+
+# --- the reference families: sampled parameter sets, declared limits, derivatives, scalar = batch ------
+FAMILIES = ("sine", "point-to-point", "multisine", "waypoints", "chirp", "circle", "figure-eight")
+
+
+def _path_config(kind: str, rng: np.random.Generator) -> ReferenceConfig:
+    """A circle or figure-eight inside the admissible annulus of random link lengths."""
+    from smc_gym.references import SIN_Q2_MIN
+
+    l1, l2 = rng.uniform(0.5, 1.2), rng.uniform(0.4, 1.2)
+    cm = math.sqrt(1 - SIN_Q2_MIN**2)
+    lo, hi = math.sqrt(l1**2 + l2**2 - 2 * l1 * l2 * cm), math.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * cm)
+    radius = rng.uniform(0.05, 0.45) * (hi - lo)
+    dist = rng.uniform(lo + radius, hi - radius)
+    ang = rng.uniform(-math.pi, math.pi)
+    return ReferenceConfig(kind=kind, center=(dist * math.cos(ang), dist * math.sin(ang)), radius=radius,
+                           speed=rng.uniform(0.05, 1.5), elbow=int(rng.choice([-1, 1])), link_lengths=(l1, l2))
+
+
+def random_reference(kind: str, rng: np.random.Generator) -> ReferenceConfig:
+    """A random valid parameter set of family ``kind``."""
+    pair = lambda lo, hi: tuple(rng.uniform(lo, hi, 2).tolist())  # noqa: E731
+    if kind in ("circle", "figure-eight"):
+        return _path_config(kind, rng)
+    common = {"amplitude": pair(-1.5, 1.5), "offset": pair(-1.0, 1.0), "seed": int(rng.integers(0, 2**32))}
+    if kind == "sine":
+        return ReferenceConfig(kind=kind, omega=pair(-6.0, 6.0), phase=pair(-4.0, 4.0), **common)
+    if kind == "point-to-point":
+        return ReferenceConfig(kind=kind, start=pair(-2, 2), goal=pair(-2, 2), duration=rng.uniform(0.2, 4.0))
+    if kind == "multisine":
+        lo = rng.uniform(0.05, 1.0)
+        return ReferenceConfig(kind=kind, components=int(rng.integers(1, 12)), band=(lo, lo + rng.uniform(0, 2.0)),
+                               **common)
+    if kind == "waypoints":
+        return ReferenceConfig(kind=kind, waypoints=int(rng.integers(2, 9)), duration=rng.uniform(0.3, 3.0),
+                               dwell=rng.uniform(0.0, 1.0), **common)
+    f0, f1 = rng.uniform(0.0, 2.0, 2)
+    return ReferenceConfig(kind=kind, band=(f0, f1), duration=rng.uniform(1.0, 8.0), phase=pair(-4, 4), **common)
+
+
+def _sampled(kind: str, n: int = 40):
+    rng = np.random.default_rng(1000 + FAMILIES.index(kind))
+    return [make_reference(random_reference(kind, rng)) for _ in range(n)]
+
+
+def _kinks(ref) -> list[float]:
+    """Times where ddq_d may jump (the chirp's sweep start and end)."""
+    return [0.0, ref.T] if hasattr(ref, "k") else []
+
+
+@pytest.mark.parametrize("kind", FAMILIES)
+def test_family_derivatives_match_central_differences(kind):
+    h = 1e-5
+    for ref in _sampled(kind):
+        lim = ref.limits
+        t = np.linspace(0.013, 11.0, 401)
+        t = t[np.all([np.abs(t - k) > 4 * h for k in _kinks(ref)], axis=0)] if _kinks(ref) else t
+        q_lo, dq_lo, _ = ref.batch(t - h)
+        q_hi, dq_hi, _ = ref.batch(t + h)
+        _, dq, ddq = ref.batch(t)
+        np.testing.assert_allclose((q_hi - q_lo) / (2 * h), dq, rtol=0, atol=1e-6 * (1 + max(lim.ddq_max)))
+        np.testing.assert_allclose((dq_hi - dq_lo) / (2 * h), ddq, rtol=0, atol=1e-6 * (1 + max(lim.ddq_max))**1.5)
+
+
+@pytest.mark.parametrize("kind", FAMILIES)
+def test_family_keeps_its_declared_limits(kind):
+    t = np.linspace(0.0, 30.0, 30_001)
+    for ref in _sampled(kind):
+        q, dq, ddq = ref.batch(t)
+        lim = ref.limits
+        tol = 1e-9
+        assert np.all(q >= np.array(lim.q_low) - tol) and np.all(q <= np.array(lim.q_high) + tol)
+        assert np.all(np.abs(dq) <= np.array(lim.dq_max) + tol)
+        assert np.all(np.abs(ddq) <= np.array(lim.ddq_max) + tol)
+        assert np.all(np.isfinite(q)) and np.all(np.isfinite(ddq))
+
+
+@pytest.mark.parametrize("kind", FAMILIES)
+def test_family_scalar_equals_batch(kind):
+    t = np.linspace(0.0, 12.0, 97)
+    for ref in _sampled(kind, 10):
+        q, dq, ddq = ref.batch(t)
+        for i, ti in enumerate(t):
+            np.testing.assert_allclose(ref.scalar(float(ti)), [*q[i], *dq[i], *ddq[i]], rtol=1e-14, atol=1e-14)
+            assert all(type(v) is float for v in ref.scalar(float(ti)))
+
+
+@pytest.mark.parametrize("kind", ["circle", "figure-eight"])
+def test_paths_follow_the_end_effector_curve(kind):
+    """Forward kinematics of q_d is the declared curve, on the declared elbow branch."""
+    for ref in _sampled(kind, 20):
+        t = np.linspace(0.0, 10.0, 501)
+        q, _, _ = ref.batch(t)
+        x = ref.l1 * np.cos(q[:, 0]) + ref.l2 * np.cos(q.sum(1))
+        y = ref.l1 * np.sin(q[:, 0]) + ref.l2 * np.sin(q.sum(1))
+        curve, _, _ = ref._path(ref.rate * t)
+        np.testing.assert_allclose(np.stack((x, y), 1), curve, atol=1e-12)
+        assert np.all(np.sign(q[:, 1]) == ref.elbow)
+        assert np.all(np.abs(np.diff(q[:, 0])) < 0.1)  # q1 continuous (no wrap at +-pi)
+
+
+def test_seeded_families_are_reproducible_and_seed_dependent():
+    for kind in ("multisine", "waypoints"):
+        a, b = (make_reference(ReferenceConfig(kind=kind, seed=s)) for s in (3, 3))
+        c = make_reference(ReferenceConfig(kind=kind, seed=4))
+        t = np.linspace(0, 10, 50)
+        np.testing.assert_array_equal(a.batch(t)[0], b.batch(t)[0])
+        assert not np.allclose(a.batch(t)[0], c.batch(t)[0])
+
+
+def test_chirp_sweeps_its_band():
+    ref = make_reference(ReferenceConfig(kind="chirp", band=(0.5, 2.0), duration=4.0, amplitude=(1, 1),
+                                         phase=(0, 0)))
+    # instantaneous frequency dphi/dt / 2 pi from the exact derivatives at zero crossings of q_d
+    for t, f in ((0.0, 0.5), (2.0, 1.25), (4.0, 2.0), (7.0, 2.0)):
+        q, dq, _ = ref.batch(np.array([t]))
+        # q = sin phi, dq = cos phi dphi: dphi = hypot(dq, q'') is not exact; use dq / cos phi
+        phi = np.arcsin(np.clip(q[0, 0], -1, 1))
+        if abs(math.cos(phi)) > 0.2:
+            assert abs(abs(dq[0, 0] / math.cos(phi)) / (2 * math.pi) - f) < 1e-9
+
+
+@pytest.mark.parametrize("data, match", [
+    ({"kind": "multisine", "band": [0.0, 1.0]}, "multisine needs 0 < low"),
+    ({"kind": "multisine", "band": [1.0, 200.0]}, "band"),
+    ({"kind": "multisine", "components": 0}, "components"),
+    ({"kind": "waypoints", "waypoints": 1}, "waypoints"),
+    ({"kind": "waypoints", "dwell": -1.0}, "dwell"),
+    ({"kind": "circle", "center": [1.7, 0.0], "radius": 0.3}, "allowed within"),
+    ({"kind": "figure-eight", "center": [0.1, 0.0], "radius": 0.05}, "allowed within"),
+    ({"kind": "circle", "elbow": 0}, "elbow"),
+    ({"kind": "chirp", "seed": -1}, "seed"),
+])
+def test_family_config_errors(data, match):
+    from smc_gym.config_io import from_mapping
+
+    with pytest.raises(ConfigError, match=match):
+        from_mapping(ReferenceConfig, data, "reference")
+
+
+@pytest.mark.parametrize("kind", FAMILIES)
+def test_every_family_runs_in_both_envs(kind):
+    """Row 0 of the vector env equals the single env on every family (reference through the scenario)."""
+    cfg = random_reference(kind, np.random.default_rng(7))
+    import dataclasses
+
+    ref = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(cfg).items()}
+    env = gym.make("TwoLinkTracking-v0", horizon=0.02, reference=ref)
+    venv = gym.make_vec("TwoLinkTracking-v0", num_envs=2, vectorization_mode="vector_entry_point", horizon=0.02,
+                        reference=ref)
+    o1, _ = env.reset(seed=0)
+    o2, _ = venv.reset(seed=0)
+    np.testing.assert_allclose(o2[0], o1, atol=1e-12)
+    for _ in range(5):
+        o1, *_ = env.step(np.array([0.01, -0.01], np.float32))
+        o2, *_ = venv.step(np.tile(np.array([0.01, -0.01], np.float32), (2, 1)))
+        np.testing.assert_allclose(o2[0], o1, atol=1e-12)
