@@ -217,3 +217,43 @@ def test_paper_disturbance_is_evaluated_at_stage_times():
     ref = final_q(1e-4 / 4)
     e1, e2 = np.abs(final_q(2e-3) - ref).max(), np.abs(final_q(1e-3) - ref).max()
     assert 10.0 < e1 / e2 < 22.0, (e1, e2)
+
+
+# --- the reference preview (off by default) ---------------------------------------------------------
+def _preview_rollout(steps=40, **kw):
+    env = gym.make("TwoLinkTracking-v0", horizon=0.2, **kw)
+    obs = [env.reset(seed=5)[0]]
+    rng = np.random.default_rng(1)
+    for _ in range(steps):
+        obs.append(env.step(rng.uniform(-0.05, 0.05, 2).astype(np.float32))[0])
+    return env, np.array(obs)
+
+
+@pytest.mark.parametrize("reference", [None, {"kind": "multisine", "seed": 11}, {"kind": "circle"}])
+def test_preview_carries_the_next_k_reference_samples_exactly(reference):
+    kw = {} if reference is None else {"reference": reference}
+    K = 7
+    env, obs = _preview_rollout(preview=K, scenario="case2", **kw)
+    assert env.observation_space.shape == (14 + 2 * K,) and obs.shape[1] == 14 + 2 * K
+    assert all(env.observation_space.contains(o) for o in obs)
+    for n in range(len(obs) - K):
+        for j in range(1, K + 1):  # the preview's j-th sample is what the observation shows j steps later
+            np.testing.assert_array_equal(obs[n, 14 + 2 * (j - 1):16 + 2 * (j - 1)], obs[n + j, OBS_QD])
+    dt = env.unwrapped.dt
+    ref = env.unwrapped.reference
+    np.testing.assert_array_equal(obs[0, 14:16], ref.scalar(dt)[:2])
+
+
+def test_default_observation_is_unchanged_by_the_preview_option():
+    env0, default = _preview_rollout(scenario="case2")
+    _, with_k = _preview_rollout(scenario="case2", preview=3)
+    assert env0.observation_space.shape == (14,) and default.shape[1] == 14
+    assert default.tobytes() == with_k[:, :14].copy().tobytes()  # same noise, same state, byte for byte
+    _, zero = _preview_rollout(scenario="case2", preview=0)
+    assert zero.tobytes() == default.tobytes()
+
+
+@pytest.mark.parametrize("bad", [-1, 1001, 2.0, True, "3"])
+def test_preview_rejects_bad_lengths(bad):
+    with pytest.raises(ValueError, match="preview="):
+        TwoLinkTrackingEnv(preview=bad)

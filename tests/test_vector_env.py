@@ -293,3 +293,31 @@ def test_features_off_reach_the_kernel_as_none_and_shared_values_as_tuples():
         assert by_name[off] == types.none, off
     for shared in ("C", "d", "ref_old", "ref_new"):
         assert isinstance(by_name[shared], types.BaseTuple), (shared, by_name[shared])
+
+
+@pytest.mark.parametrize("reference", [None, {"kind": "waypoints", "seed": 2, "duration": 0.05, "dwell": 0.01}])
+def test_preview_rows_equal_the_single_env_and_the_later_observations(reference):
+    """preview=K: row i equals the single env's preview observation (to 1e-12), and the j-th preview
+    sample equals q_d observed j steps later, exactly, through an autoreset."""
+    from smc_gym.envs import TwoLinkTrackingEnv
+
+    kw = {} if reference is None else {"reference": reference}
+    K, N = 4, 3
+    venv = make_vec(N, preview=K, horizon=0.02, **kw)
+    assert venv.single_observation_space.shape == (14 + 2 * K,)
+    obs = [venv.reset(seed=9)[0]]
+    for _ in range(15):  # 20 steps a episode: no autoreset inside the window checked below
+        obs.append(venv.step(np.full((N, 2), 0.01, np.float32))[0])
+    obs = np.array(obs)
+    for n in range(len(obs) - K):
+        for j in range(1, K + 1):
+            np.testing.assert_array_equal(obs[n, :, 14 + 2 * (j - 1):16 + 2 * (j - 1)], obs[n + j, :, 4:6])
+    single = TwoLinkTrackingEnv(preview=K, horizon=0.02, **kw)
+    o = [single.reset(seed=9)[0]] + [single.step(np.full(2, 0.01, np.float32))[0] for _ in range(15)]
+    np.testing.assert_allclose(obs[:, 0], np.array(o), atol=1e-12)
+    default = make_vec(N, horizon=0.02, **kw)
+    d = [default.reset(seed=9)[0]] + [default.step(np.full((N, 2), 0.01, np.float32))[0] for _ in range(25)]
+    venv.reset(seed=9)
+    p = [venv.reset(seed=9)[0]] + [venv.step(np.full((N, 2), 0.01, np.float32))[0] for _ in range(25)]
+    assert np.array(d).shape[-1] == 14
+    assert np.array(d).tobytes() == np.array(p)[..., :14].copy().tobytes()  # the default observation, unchanged

@@ -24,6 +24,8 @@ OBS_DDQD = slice(8, 10)  #: desired accelerations ddq_d [rad/s^2]
 OBS_E = slice(10, 12)  #: measured error e = q - q_d [rad]
 OBS_EDOT = slice(12, 14)  #: measured error rate e_dot = dq - dq_d [rad/s]
 OBS_DIM = 14
+OBS_PREVIEW = 14  #: first column of the optional preview: q_d at t + dt, ..., t + K dt [rad], joint 1, 2 each
+MAX_PREVIEW = 1000  #: [steps] the longest preview K
 
 # info["failure"] of a failing step (None otherwise); the vector env reports the same strings
 NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT = "non-finite action", "non-finite state", "joint speed limit"
@@ -42,12 +44,20 @@ def check_action_dtype(a: np.ndarray) -> None:
         raise ValueError(f"action dtype {a.dtype}: expected real or integer numbers in [-1, 1]")
 
 
-def spaces_of_one_env() -> tuple[spaces.Box, spaces.Box]:
+def spaces_of_one_env(preview: int = 0) -> tuple[spaces.Box, spaces.Box]:
     """(action space, observation space) of one env: normalized torques a = tau / tau_max in
-    [-1, 1]^2 (float32), and the observation layout OBS_* above (float64). New objects each call (a
-    space carries its own random generator)."""
+    [-1, 1]^2 (float32), and the observation layout OBS_* above (float64), OBS_DIM + 2 ``preview``
+    values long. New objects each call (a space carries its own random generator)."""
     return (spaces.Box(-1.0, 1.0, (2,), np.float32),
-            spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64))
+            spaces.Box(-np.inf, np.inf, (OBS_DIM + 2 * preview,), np.float64))
+
+
+def check_preview(preview) -> int:
+    """The preview length K [steps]: an integer 0..MAX_PREVIEW (0: no preview, the 14-value observation)."""
+    if isinstance(preview, (bool, np.bool_)) or not isinstance(preview, (int, np.integer)) \
+            or not 0 <= preview <= MAX_PREVIEW:
+        raise ValueError(f"preview={preview!r}: allowed integers 0..{MAX_PREVIEW} (reference samples ahead; 0: none)")
+    return int(preview)
 
 
 def setup_task(env, scenario, render_mode, overrides) -> Scenario:
@@ -128,6 +138,14 @@ class TwoLinkTrackingEnv(gym.Env):
     | 10-11 | e = q - q_d (measured)               | rad     |
     | 12-13 | e_dot = dq - dq_d (measured)         | rad/s   |
 
+    Preview (off by default): ``gym.make("TwoLinkTracking-v0", preview=K)`` appends the next K samples
+    of the desired angles, ``Box(-inf, inf, (14 + 2K,), float64)``: columns 14 + 2(j - 1) and
+    15 + 2(j - 1) are q_d1, q_d2 [rad] at t + j dt, j = 1..K (``smc_gym.envs.OBS_PREVIEW`` is 14), the
+    values the observation will show j steps later (exactly, the same floating-point times). K is an
+    integer 0..1000; with K = 0 the observation is the 14 values above, unchanged. The controllers of
+    :mod:`smc_gym.control` take the 14 values (slice ``obs[..., :14]``); a policy with feedforward of the
+    future reads the rest.
+
     ## Rewards
 
     After each transition, r = -(w_e ||e||^2 + w_u ||a||^2) with the *true* error e [rad] and the
@@ -187,7 +205,8 @@ class TwoLinkTrackingEnv(gym.Env):
 
     ## Arguments
 
-    ``gym.make("TwoLinkTracking-v0", scenario="case1", render_mode=None, **overrides)``: ``scenario``
+    ``gym.make("TwoLinkTracking-v0", scenario="case1", render_mode=None, preview=0, **overrides)``
+    (``preview``: see Observation Space): ``scenario``
     is a name under configs/scenarios/ (case1, case2, light-arm, mismatch, initial-conditions, randomized,
     table1-radians), a YAML path or a :class:`~smc_gym.scenarios.Scenario`; ``overrides`` replace any
     scenario field (``horizon=2.0``, ``disturbance="none"``, ``noise={"sigma_q": [1e-3, 1e-3]}``, ...),
@@ -210,14 +229,15 @@ class TwoLinkTrackingEnv(gym.Env):
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 1000}  #: render_fps: 1 / dt of the scenario
 
     def __init__(self, scenario: str | Scenario = DEFAULT_SCENARIO, render_mode: str | None = None,
-                 **overrides: Any):
+                 preview: int = 0, **overrides: Any):
+        self.preview = check_preview(preview)  #: [steps] reference samples ahead in the observation
         sc = setup_task(self, scenario, render_mode, overrides)
-        self.action_space, self.observation_space = spaces_of_one_env()
+        self.action_space, self.observation_space = spaces_of_one_env(self.preview)
         self._noise_scale = sc.noise.scale() if sc.noise.enabled else None
         self._noise = np.zeros((NOISE_BLOCK, 4))
         self._k = 0
         self._state = (*sc.q0, *sc.dq0)
-        self._obs = np.zeros(OBS_DIM)
+        self._obs = np.zeros(OBS_DIM + 2 * self.preview)
         self._needs_reset = True  #: before the first reset and after an episode ended
         self._closed = False  #: close() was called
         # hot-loop constants, read once
@@ -326,7 +346,14 @@ class TwoLinkTrackingEnv(gym.Env):
         qd1, qd2, dqd1, dqd2, ddqd1, ddqd2 = self.reference.scalar(t)
         self._obs = obs = np.array((q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
                                     q1 - qd1, q2 - qd2, dq1 - dqd1, dq2 - dqd2))
+        if self.preview:
+            self._obs = obs = np.concatenate((obs, self._preview_values()))
         return obs
+
+    def _preview_values(self) -> np.ndarray:
+        """q_d at steps k + 1 .. k + K, (2K,) [rad], at the times the observation will use ((k + j) dt)."""
+        ref, k, dt = self.reference, self._k, self.dt
+        return np.array([v for j in range(1, self.preview + 1) for v in ref.scalar((k + j) * dt)[:2]])
 
     def _set_episode(self, ep) -> None:
         """Plant, friction, disturbance scaling, noise level and delay of the coming episode."""

@@ -21,8 +21,8 @@ from ..references import reference_columns
 from ..scenarios import DEFAULT_SCENARIO, Scenario
 from .episode import draw_episode, parse_reset_options, row_options
 from .render import render_arm
-from .two_link_tracking import (FAILURE_ERROR, closed_error, NON_FINITE_ACTION, NON_FINITE_STATE, OBS_DIM, SPEED_LIMIT,
-                                check_action_dtype, setup_task, spaces_of_one_env)
+from .two_link_tracking import (FAILURE_ERROR, closed_error, NON_FINITE_ACTION, NON_FINITE_STATE, OBS_DIM, OBS_PREVIEW,
+                                SPEED_LIMIT, check_action_dtype, check_preview, setup_task, spaces_of_one_env)
 
 ADVANCED, BAD_ACTION, BAD_STATE, SPEED, SKIPPED = 0, 1, 2, 3, 4  #: row status codes of a step
 FAILURE_NAMES = {BAD_ACTION: NON_FINITE_ACTION, BAD_STATE: NON_FINITE_STATE, SPEED: SPEED_LIMIT}
@@ -179,7 +179,9 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
       limit, the scenario's horizon ends the episode; an integer n >= 1: rows truncate as a single env
       under TimeLimit(n) does, at the horizon or at the n-th step, whichever comes first, with a
       warning when n cuts the horizon),
-      ``autoreset_mode`` (``NEXT_STEP`` only), and the scenario overrides.
+      ``autoreset_mode`` (``NEXT_STEP`` only), ``preview`` (K, default 0: the single env's reference
+      preview, q_d of the next K steps in columns 14 .. 13 + 2K; equal to what the row observes j steps
+      later while the rows are in step, to rounding of the time otherwise), and the scenario overrides.
     - Seeds: ``reset(seed=s)`` seeds row i with ``s + i``; ``reset(seed=[s0, s1, ...])`` row by row.
       Each row has its own generator (randomization, disturbance parameters, measurement noise).
       ``np_random_seed`` is the seed given (a tuple for a list of seeds).
@@ -209,8 +211,10 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, scenario: str | Scenario = DEFAULT_SCENARIO,
                  render_mode: str | None = None, max_episode_steps: int | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **overrides: Any):
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, preview: int = 0, **overrides: Any):
         self.num_envs = N = _count(num_envs, "num_envs", 1)
+        self.preview = check_preview(preview)  #: [steps] reference samples ahead in the observation
+        self._obs_dim = OBS_DIM + 2 * self.preview
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.NEXT_STEP.value):
             raise ValueError(f"autoreset_mode={autoreset_mode!r}: only AutoresetMode.NEXT_STEP is implemented")
         sc = setup_task(self, scenario, render_mode, overrides)
@@ -220,7 +224,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         if self._limit < self.max_steps:
             logger.warn(f"max_episode_steps={self._limit} cuts episodes before the scenario's horizon "
                         f"({self.max_steps} steps); pass max_episode_steps=None (or {self.max_steps}) for the full horizon")
-        self.single_action_space, self.single_observation_space = spaces_of_one_env()
+        self.single_action_space, self.single_observation_space = spaces_of_one_env(self.preview)
         self.action_space = batch_space(self.single_action_space, N)
         self.observation_space = batch_space(self.single_observation_space, N)
         # measurement noise blocks (N, NOISE_BLOCK, 4) and each row's sigmas; a (1, 1, 4) block when off
@@ -233,7 +237,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         self._in_step: bool | None = True  #: all rows at the same step (None: unknown)
         self._autoreset = np.zeros(N, bool)
         self._needs_reset = True
-        self._obsT = np.zeros((OBS_DIM, N))
+        self._obsT = np.zeros((self._obs_dim, N))
         self._dist_params = np.zeros((N, self.disturbance.n_params))
         self._no_noise = np.full(N, -1, np.int64)
         self._all = np.ones(N, bool)
@@ -308,7 +312,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         h = self.dt / sc.substeps
         d = self._stage_disturbance(t0, h) if sc.substeps == 1 else \
             _join([self._stage_disturbance(t0 + i * h, h) for i in range(sc.substeps)])
-        x_new, obsT, info = np.empty((4, N)), np.empty((OBS_DIM, N)), np.empty((10, N))
+        x_new, obsT, info = np.empty((4, N)), np.empty((self._obs_dim, N)), np.empty((10, N))
         reward, status = np.empty(N), np.empty(N, np.int8)
         saturated, truncated = np.empty(N, bool), np.empty(N, bool)
         tau_in = self._actuate(a) if self._actuated else None
@@ -332,6 +336,8 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
             terminated = (status == BAD_ACTION) | (status == BAD_STATE) | (status == SPEED)
             if terminated.any():
                 failure = np.array([FAILURE_NAMES.get(int(s_)) for s_ in status], dtype=object)
+        if self.preview:
+            self._fill_preview(obsT)
         if self._noise.shape[1] > 1:  # after using a block's last row, draw the next block
             for i in np.flatnonzero(self._k % NOISE_BLOCK == NOISE_BLOCK - 1):
                 if status[i] in (ADVANCED, SPEED):
@@ -455,7 +461,22 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         obsT = self._obsT.copy()
         _observe_rows(self._x, self._noise_rows(0), self._noise_or_none, self._scale, self._quant_arr,
                       self._reference_rows(self._time()), rows, obsT)
+        if self.preview:
+            self._fill_preview(obsT)
         self._obsT = obsT
+
+    def _fill_preview(self, obsT: np.ndarray) -> None:
+        """The preview rows of ``obsT``: q_d of each row at steps k + 1 .. k + K, at the times step()
+        will observe them (one shared time: the previous step's time plus dt; else (k + j) dt)."""
+        K, dt, ref = self.preview, self.dt, self.reference
+        if isinstance(self._time(), float):
+            k = int(self._k[0])
+            vals = [v for j in range(1, K + 1) for v in ref.scalar(float((k + j - 1) * dt) + dt)[:2]]
+            obsT[OBS_PREVIEW:] = np.array(vals)[:, None]
+            return
+        steps = self._k[:, None] + np.arange(1, K + 1)  # (N, K)
+        q_d = ref.batch((steps * dt).ravel())[0]  # (N K, 2)
+        obsT[OBS_PREVIEW:] = q_d.reshape(self.num_envs, 2 * K).T
 
     def _reset_infos(self, rows: np.ndarray, infos: dict) -> dict:
         """``infos`` (a step's, or empty) with the reset infos of ``rows`` put in, as SyncVectorEnv
