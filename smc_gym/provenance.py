@@ -22,7 +22,7 @@ from collections.abc import Iterable, Sequence
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["OUT_PLACEHOLDER", "portable_arg", "portable_command", "retarget_command", "versions"]
+__all__ = ["OUT_PLACEHOLDER", "portable_arg", "portable_command", "protocol_record", "retarget_command", "versions"]
 
 #: the value a recorded command shows for an output folder
 OUT_PLACEHOLDER = "DIR"
@@ -103,3 +103,12 @@ def retarget_command(text: str, dest: Path) -> str:
         else:
             out.append(a)
     return shlex.join(out)
+
+
+def protocol_record(path: str | os.PathLike | None = None) -> dict:
+    """The evaluation protocol for provenance.json: ``{"file", "sha256", "test_episodes", "content"}`` of
+    configs/protocol.yaml (or ``path``); sha256 of its content as compact JSON in file order
+    (smc_gym.protocol.Protocol.record)."""
+    from .protocol import load_protocol
+
+    return load_protocol(path).record()
