@@ -48,7 +48,9 @@ def test_overrides_merge_nested_sections():
         ({"tau_max": [100.0, 0.0]}, r"tau_max=\[100.0, 0.0\]: allowed finite values in \[1e-06, 1e\+06\]"),
         ({"substeps": 1.5}, r"substeps: expected an integer"),
         ({"arm": [1.0, 1.0, 2.0, 1.0, 1.0]}, r"need p1\*p2 > p3\^2"),
-        ({"reference": {"kind": "point-to-point", "duration": 0.0}}, r"reference.duration=0.0: must be > 0"),
+        ({"reference": {"kind": "point-to-point", "duration": 0.0}},
+         r"reference.duration: 0.0 is out of range; allowed: 0.001 <= duration <= 100000 \[s\]"),
+        ({"reference": {"kind": "multisine", "band": [0.5, 0.1]}}, r"reference.band=\[0.5, 0.1\]: multisine needs"),
     ],
 )
 def test_bad_values_name_the_field_value_and_allowed_range(overrides, expected):
