@@ -176,16 +176,11 @@ class PointToPointReference:
 
 
 class _Columns:
-    """A reference whose formulas are written once on arrays: ``_eval(t)`` with t of shape (N,) gives
-    (q_d, dq_d, ddq_d), each (N, 2); ``scalar`` is row 0 at one time, as floats."""
+    """A reference with ``_eval(t)``: t of shape (N,) -> (q_d, dq_d, ddq_d), each (N, 2); ``scalar`` is
+    each family's float version of the same formulas (the single env's hot loop)."""
 
     def _eval(self, t: np.ndarray):  # pragma: no cover - every subclass defines it
         raise NotImplementedError
-
-    def scalar(self, t: float):
-        q, dq, ddq = self._eval(np.array((t,), np.float64))
-        return (float(q[0, 0]), float(q[0, 1]), float(dq[0, 0]), float(dq[0, 1]),
-                float(ddq[0, 0]), float(ddq[0, 1]))
 
     def batch(self, t: np.ndarray):
         return self._eval(np.asarray(t, np.float64))
@@ -207,6 +202,22 @@ class MultisineReference(_Columns):
         amp = np.abs(cfg.amplitude)
         self.limits = _limits(self.off - amp, self.off + amp, (self.a * self.w).sum(axis=0),
                               (self.a * self.w * self.w).sum(axis=0))
+        self._s = tuple((float(self.off[j]), tuple(zip(self.a[:, j].tolist(), self.w[:, j].tolist(),
+                                                       self.phi[:, j].tolist(), strict=True))) for j in (0, 1))
+
+    def scalar(self, t: float):
+        out = []
+        for off, comps in self._s:
+            q, dq, ddq = off, 0.0, 0.0
+            for a, w, ph in comps:
+                x = w * t + ph
+                s, c = math.sin(x), math.cos(x)
+                q += a * s
+                dq += a * w * c
+                ddq -= a * w * w * s
+            out.append((q, dq, ddq))
+        (q1, dq1, ddq1), (q2, dq2, ddq2) = out
+        return q1, q2, dq1, dq2, ddq1, ddq2
 
     def _eval(self, t):
         x = self.w * t[:, None, None] + self.phi  # (N, K, 2)
@@ -223,11 +234,21 @@ class WaypointsReference(_Columns):
         off, amp = np.array(cfg.offset), np.abs(cfg.amplitude)
         self.points = off + amp * (2.0 * rng.random((cfg.waypoints, 2)) - 1.0)  #: [rad] (n, 2)
         self.delta = np.diff(self.points, axis=0)
-        self.T, self.dwell = cfg.duration, cfg.dwell
-        self.period = cfg.dwell + cfg.duration  #: [s] one dwell and one move
+        self.T, self.dwell = float(cfg.duration), float(cfg.dwell)
+        self.period = self.dwell + self.T  #: [s] one dwell and one move
         d = np.abs(self.delta).max(axis=0)
         self.limits = _limits(self.points.min(axis=0), self.points.max(axis=0),
                               d * QUINTIC_PEAK_RATE / self.T, d * QUINTIC_PEAK_ACCEL / self.T**2)
+        self._pts, self._dl = self.points.tolist(), self.delta.tolist()
+
+    def scalar(self, t: float):
+        i = min(max(math.floor(t / self.period), 0), len(self._dl) - 1)
+        u = min(max((t - i * self.period - self.dwell) / self.T, 0.0), 1.0)
+        s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+        ds = 30.0 * u * u * (1.0 - u) * (1.0 - u) / self.T
+        dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (self.T * self.T)
+        (p1, p2), (d1, d2) = self._pts[i], self._dl[i]
+        return p1 + d1 * s, p2 + d2 * s, d1 * ds, d2 * ds, d1 * dds, d2 * dds
 
     def _eval(self, t):
         i = np.clip(np.floor(t / self.period), 0, len(self.delta) - 1).astype(np.int64)
@@ -244,12 +265,24 @@ class ChirpReference(_Columns):
 
     def __init__(self, cfg: ReferenceConfig):
         self.A, self.off, self.ph = np.array(cfg.amplitude), np.array(cfg.offset), np.array(cfg.phase)
-        self.f0, self.f1 = cfg.band
-        self.T = cfg.duration
+        self.f0, self.f1 = float(cfg.band[0]), float(cfg.band[1])
+        self.T = float(cfg.duration)
         self.k = (self.f1 - self.f0) / self.T  #: [Hz/s] sweep rate
         A, fmax = np.abs(self.A), max(abs(self.f0), abs(self.f1))
         self.limits = _limits(self.off - A, self.off + A, A * TWO_PI * fmax,
                               A * ((TWO_PI * fmax) ** 2 + TWO_PI * abs(self.k)))
+        self._s = tuple(float(v) for v in (*cfg.amplitude, *cfg.offset, *cfg.phase))
+
+    def scalar(self, t: float):
+        tc = min(max(t, 0.0), self.T)
+        cycles = self.f0 * tc + 0.5 * self.k * tc * tc + (self.f1 if t > self.T else self.f0) * (t - tc)
+        rate = TWO_PI * (self.f0 + self.k * tc)
+        accel = TWO_PI * self.k if 0.0 < t < self.T else 0.0
+        A1, A2, o1, o2, p1, p2 = self._s
+        x1, x2 = p1 + TWO_PI * cycles, p2 + TWO_PI * cycles
+        s1, c1, s2, c2 = math.sin(x1), math.cos(x1), math.sin(x2), math.cos(x2)
+        return (o1 + A1 * s1, o2 + A2 * s2, A1 * c1 * rate, A2 * c2 * rate,
+                A1 * (c1 * accel - s1 * rate * rate), A2 * (c2 * accel - s2 * rate * rate))
 
     def _eval(self, t):
         tc = np.clip(t, 0.0, self.T)
@@ -290,10 +323,11 @@ class _PathReference(_Columns):
     """An end-effector path x(theta), theta = (speed / radius) t, through the inverse kinematics."""
 
     def __init__(self, cfg: ReferenceConfig):
-        self.l1, self.l2 = cfg.link_lengths
+        self.l1, self.l2 = float(cfg.link_lengths[0]), float(cfg.link_lengths[1])
         self.c = np.array(cfg.center)
-        self.r = cfg.radius
-        self.rate = cfg.speed / cfg.radius  #: [rad/s] dtheta/dt
+        self._c = (float(cfg.center[0]), float(cfg.center[1]))
+        self.r = float(cfg.radius)
+        self.rate = float(cfg.speed) / self.r  #: [rad/s] dtheta/dt
         self.elbow = float(cfg.elbow)
         self.phi_c = math.atan2(cfg.center[1], cfg.center[0])  #: [rad] direction of the centre
         self.limits = self._bounds(cfg)
@@ -305,6 +339,31 @@ class _PathReference(_Columns):
     def _peaks(self) -> tuple[float, float]:  # pragma: no cover - every subclass defines it
         """(max |dx/dt| [m/s], max |d^2x/dt^2| [m/s^2]) over the path."""
         raise NotImplementedError
+
+    def _path_scalar(self, theta: float):  # pragma: no cover - every subclass defines it
+        """(x, y, dx, dy, ddx, ddy) at one theta, floats [m, m/s, m/s^2]."""
+        raise NotImplementedError
+
+    def scalar(self, t: float):
+        """The IK of :meth:`_eval` on floats."""
+        px, py, vx, vy, ax, ay = self._path_scalar(self.rate * t)
+        l1, l2 = self.l1, self.l2
+        cos2 = min(max(_cos_q2(math.hypot(px, py), l1, l2), -1.0), 1.0)
+        q2 = self.elbow * math.acos(cos2)
+        cp, sp = math.cos(self.phi_c), math.sin(self.phi_c)
+        s2 = math.sin(q2)
+        q1 = self.phi_c + math.atan2(cp * py - sp * px, cp * px + sp * py) - math.atan2(l2 * s2, l1 + l2 * cos2)
+        q12 = q1 + q2
+        s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q12), math.cos(q12)
+        det = l1 * l2 * s2
+        j11, j12, j21, j22 = -l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12
+        dq1 = (j22 * vx - j12 * vy) / det
+        dq2 = (-j21 * vx + j11 * vy) / det
+        w1, w12 = dq1, dq1 + dq2
+        bx = -l1 * c1 * w1 * w1 - l2 * c12 * w12 * w12
+        by = -l1 * s1 * w1 * w1 - l2 * s12 * w12 * w12
+        ax, ay = ax - bx, ay - by
+        return q1, q2, dq1, dq2, (j22 * ax - j12 * ay) / det, (-j21 * ax + j11 * ay) / det
 
     def _eval(self, t):
         x, dx, ddx = self._path(self.rate * t)
@@ -369,6 +428,11 @@ class CircleReference(_PathReference):
         ddx = np.stack((-r * w * w * c, -r * w * w * s), axis=1)
         return x, dx, ddx
 
+    def _path_scalar(self, theta):
+        w, r, (cx, cy) = self.rate, self.r, self._c
+        c, s = math.cos(theta), math.sin(theta)
+        return cx + r * c, cy + r * s, -r * w * s, r * w * c, -r * w * w * c, -r * w * w * s
+
     def _peaks(self):
         return self.r * self.rate, self.r * self.rate**2
 
@@ -383,6 +447,11 @@ class FigureEightReference(_PathReference):
         dx = np.stack((r * w * c, r * w * c2), axis=1)
         ddx = np.stack((-r * w * w * s, -2.0 * r * w * w * s2), axis=1)
         return x, dx, ddx
+
+    def _path_scalar(self, theta):
+        w, r, (cx, cy) = self.rate, self.r, self._c
+        s, c, s2, c2 = math.sin(theta), math.cos(theta), math.sin(2.0 * theta), math.cos(2.0 * theta)
+        return cx + r * s, cy + 0.5 * r * s2, r * w * c, r * w * c2, -r * w * w * s, -2.0 * r * w * w * s2
 
     def _peaks(self):
         # |dx| = r w sqrt(cos^2 + cos^2 2theta) <= r w sqrt 2; |ddx| = r w^2 sqrt(sin^2 + 4 sin^2 2theta) <= r w^2 sqrt 5
