@@ -244,6 +244,13 @@ def test_preview_carries_the_next_k_reference_samples_exactly(reference):
     np.testing.assert_array_equal(obs[0, 14:16], ref.scalar(dt)[:2])
 
 
+def test_preview_env_passes_the_checkers():
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", INF_BOUNDS)
+        gym_check_env(TwoLinkTrackingEnv(preview=3, horizon=0.05), skip_render_check=True)
+        sb3_check_env(TwoLinkTrackingEnv(preview=3, horizon=0.05), warn=False)
+
+
 def test_default_observation_is_unchanged_by_the_preview_option():
     env0, default = _preview_rollout(scenario="case2")
     _, with_k = _preview_rollout(scenario="case2", preview=3)

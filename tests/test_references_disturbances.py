@@ -240,14 +240,14 @@ def test_chirp_sweeps_its_band():
 
 @pytest.mark.parametrize("data, match", [
     ({"kind": "multisine", "band": [0.0, 1.0]}, "multisine needs 0 < low"),
-    ({"kind": "multisine", "band": [1.0, 200.0]}, "band"),
-    ({"kind": "multisine", "components": 0}, "components"),
-    ({"kind": "waypoints", "waypoints": 1}, "waypoints"),
-    ({"kind": "waypoints", "dwell": -1.0}, "dwell"),
+    ({"kind": "multisine", "band": [1.0, 200.0]}, r"band: 200.0 in \[1.0, 200.0\] is out of range; allowed: 0 <= band <= 100 \[Hz\]"),
+    ({"kind": "multisine", "components": 0}, r"components: 0 is out of range; allowed: 1 <= components <= 64"),
+    ({"kind": "waypoints", "waypoints": 1}, r"waypoints: 1 is out of range; allowed: 2 <= waypoints <= 1000"),
+    ({"kind": "waypoints", "dwell": -1.0}, r"dwell: -1.0 is out of range; allowed: 0 <= dwell"),
     ({"kind": "circle", "center": [1.7, 0.0], "radius": 0.3}, "allowed within"),
     ({"kind": "figure-eight", "center": [0.1, 0.0], "radius": 0.05}, "allowed within"),
-    ({"kind": "circle", "elbow": 0}, "elbow"),
-    ({"kind": "chirp", "seed": -1}, "seed"),
+    ({"kind": "circle", "elbow": 0}, r"elbow=0: allowed -1 \(q2 < 0\) or 1"),
+    ({"kind": "chirp", "seed": -1}, r"seed: -1 is out of range; allowed: 0 <= seed"),
 ])
 def test_family_config_errors(data, match):
     from smc_gym.config_io import from_mapping

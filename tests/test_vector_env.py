@@ -306,15 +306,16 @@ def test_preview_rows_equal_the_single_env_and_the_later_observations(reference)
     venv = make_vec(N, preview=K, horizon=0.02, **kw)
     assert venv.single_observation_space.shape == (14 + 2 * K,)
     obs = [venv.reset(seed=9)[0]]
-    for _ in range(15):  # 20 steps a episode: no autoreset inside the window checked below
+    for _ in range(50):  # 20 steps an episode, then the autoreset step: episodes of 21 observations
         obs.append(venv.step(np.full((N, 2), 0.01, np.float32))[0])
     obs = np.array(obs)
     for n in range(len(obs) - K):
         for j in range(1, K + 1):
-            np.testing.assert_array_equal(obs[n, :, 14 + 2 * (j - 1):16 + 2 * (j - 1)], obs[n + j, :, 4:6])
+            if n // 21 == (n + j) // 21:  # within one episode
+                np.testing.assert_array_equal(obs[n, :, 14 + 2 * (j - 1):16 + 2 * (j - 1)], obs[n + j, :, 4:6])
     single = TwoLinkTrackingEnv(preview=K, horizon=0.02, **kw)
-    o = [single.reset(seed=9)[0]] + [single.step(np.full(2, 0.01, np.float32))[0] for _ in range(15)]
-    np.testing.assert_allclose(obs[:, 0], np.array(o), atol=1e-12)
+    o = [single.reset(seed=9)[0]] + [single.step(np.full(2, 0.01, np.float32))[0] for _ in range(20)]
+    np.testing.assert_allclose(obs[:21, 0], np.array(o), atol=1e-12)
     default = make_vec(N, horizon=0.02, **kw)
     d = [default.reset(seed=9)[0]] + [default.step(np.full((N, 2), 0.01, np.float32))[0] for _ in range(25)]
     venv.reset(seed=9)
