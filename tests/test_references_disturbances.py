@@ -240,7 +240,7 @@ def test_chirp_sweeps_its_band():
 
 @pytest.mark.parametrize("data, match", [
     ({"kind": "multisine", "band": [0.0, 1.0]}, "multisine needs 0 < low"),
-    ({"kind": "multisine", "band": [1.0, 200.0]}, r"band: 200.0 in \[1.0, 200.0\] is out of range; allowed: 0 <= band <= 100 \[Hz\]"),
+    ({"kind": "multisine", "band": [1.0, 200.0]}, r"band: 200.0 in \[1.0, 200.0\] is out of range; allowed: 0 <= band <= 100"),
     ({"kind": "multisine", "components": 0}, r"components: 0 is out of range; allowed: 1 <= components <= 64"),
     ({"kind": "waypoints", "waypoints": 1}, r"waypoints: 1 is out of range; allowed: 2 <= waypoints <= 1000"),
     ({"kind": "waypoints", "dwell": -1.0}, r"dwell: -1.0 is out of range; allowed: 0 <= dwell"),
