@@ -35,6 +35,7 @@ available memory) is refused before any work, exit 2: :mod:`smc_gym.leaderboard.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -56,6 +57,8 @@ from .paper.figures import FIGURE_CAPTIONS, captions
 from .parallel import add_backend_arguments, cli_main
 from .cli import Parser, add_jobs, add_out, add_quiet, add_seeds
 from .provenance import portable_command
+from .scenarios import scenario_names
+from .tracks import Track, load_tracks
 
 __all__ = [
     "OUTPUT_FILES",
@@ -95,6 +98,10 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"settling band |e| < DEG degrees (default: {DEFAULT_SETTLE_THRESHOLD_DEG})")
     add_jobs(p)
     add_backend_arguments(p)
+    p.add_argument("--tracks", default=None,
+                   help="comma-separated effort tracks of configs/tracks.yaml, or a tracks YAML path, or 'none': each "
+                        "track's scenarios run again under its actuator limit and are ranked per track (default: every "
+                        "track)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_quiet(p)
     return p
@@ -109,16 +116,47 @@ def _split(text: str | None) -> tuple[str, ...] | None:
     return items
 
 
+def _tracks(text: str | None) -> tuple[Track, ...]:
+    """The tracks --tracks asks for: every track (None), a YAML file's, the named ones, or none."""
+    if text is not None and text.strip() == "none":
+        return ()
+    if text is not None and Path(text.strip()).suffix in (".yaml", ".yml"):
+        return load_tracks(text.strip())
+    tracks = load_tracks()
+    if text is None:
+        return tracks
+    by_name = {t.name: t for t in tracks}
+    names = _split(text) or ()
+    for name in names:
+        if name not in by_name:
+            raise EvalError(f"--tracks: unknown track {name!r}; known: {', '.join(by_name)}, or a YAML path, or none")
+    if len(set(names)) != len(names):
+        raise EvalError("--tracks: a track is given twice")
+    return tuple(by_name[n] for n in names)
+
+
+def _track_request(req: PlanRequest, plan: Plan, track: Track) -> PlanRequest | None:
+    """The request that runs ``track``'s scenarios of ``plan`` (every runnable policy) under its limit; None
+    when the plan has none of them."""
+    names = list(req.scenarios) if req.scenarios is not None else scenario_names()
+    mine = tuple(n for n, sc in zip(names, plan.scenarios, strict=True) if sc.name in track.scenarios)
+    if not mine:
+        return None
+    return dataclasses.replace(req, scenarios=mine, controllers=tuple(plan.controllers), tau_max=float(track.tau_max))
+
+
 def _request(args: argparse.Namespace) -> PlanRequest:
     return PlanRequest(_split(args.scenarios), _split(args.controllers), args.seeds, args.seed, args.horizon,
                        args.settle_threshold)
 
 
 def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: bool, jobs: int = 1,
-                  command: str = PROG, robustness: Path | None = None) -> list[Path]:
+                  command: str = PROG, robustness: Path | None = None,
+                  track_results: dict[str, list[RunResult]] | None = None, tracks: Sequence[Track] = ()) -> list[Path]:
     """Write every output into ``staging``; returns the relative paths written. ``robustness``: the
     robustness study's CSV (``python -m smc_gym.robustness``) the paper check judges its robustness claim
-    on, when it exists."""
+    on, when it exists. ``track_results``: track name -> the results of its re-run under its limit (rows of
+    results.csv with that ``track``), ranked per track in leaderboard.md."""
     from .paper import figures as paper_figures
 
     ranked = rank(results)
@@ -133,8 +171,10 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
     link = ["## Paper check", "", "The paper's Table 1 beside ours (under both readings of its unit) and a verdict on "
             "each claim of its simulation section: [paper_check.md](paper_check.md)."
             + (" Settling sweep data: settling_sweep.csv." if has_sweep else ""), ""]
+    csv_text = report.results_csv(plan, results, track_results)
+    link = [*report.track_sections(report.read_results(csv_text), tracks), *link]
     files = {
-        "results.csv": report.results_csv(plan, results),
+        "results.csv": csv_text,
         "provenance.json": report.provenance_json(prov),
         "leaderboard.md": report.leaderboard_md(plan, ranked, prov, link, captions(figure_names), generator=PROG),
         "paper_check.md": paper_check_md(gather(plan, results, robustness), prov, generator=PROG),
@@ -173,6 +213,7 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         args = _parser().parse_args(argv)
         out = _output_set(args)  # DIR checked before any work
+        tracks = _tracks(args.tracks)
         n_jobs = args.jobs or min(2, os.cpu_count() or 1)
         plan = build_plan(_request(args), notice=lambda m: print(m, file=sys.stderr),
                           precheck=lambda jobs: budget.check(SimpleNamespace(jobs=jobs), n_jobs))  # before building
@@ -187,10 +228,26 @@ def _main(argv: Sequence[str] | None) -> int:
                 return _fail(exc)
             except Exception as exc:  # a run failed midway (or a worker died): nothing in DIR changes
                 return _fail(f"a run failed: {type(exc).__name__}: {exc}")
+            track_results = {}
+            for track in tracks:  # each track's scenarios again, every policy under its limit (smc_gym.tracks)
+                treq = _track_request(plan.request, plan, track)
+                if treq is None:
+                    continue
+                try:
+                    tplan = build_plan(treq, notice=lambda m: None)
+                    budget.check(tplan, n_jobs)
+                except (EvalError, ConfigError) as exc:
+                    return _fail(f"track {track.name!r}: {exc}")
+                try:
+                    track_results[track.name] = run_all(tplan, n_jobs, progress=not args.quiet, backend=args.backend,
+                                                        address=args.address)
+                except Exception as exc:
+                    return _fail(f"a run of track {track.name!r} failed: {type(exc).__name__}: {exc}")
             try:
                 written = write_outputs(plan, results, out.dir, figures=not args.no_figures, jobs=n_jobs,
                                         command=portable_command(PROG, argv),
-                                        robustness=out.out / "robustness" / "robustness.csv")
+                                        robustness=out.out / "robustness" / "robustness.csv",
+                                        track_results=track_results, tracks=tracks)
             except Exception as exc:
                 return _fail(f"writing the outputs failed: {type(exc).__name__}: {exc}")
             out.commit()
@@ -199,7 +256,8 @@ def _main(argv: Sequence[str] | None) -> int:
     if not args.quiet:
         report.print_summary(plan, rank(results))
         print(f"wrote {len(written)} files to {out.out}/ in {time.perf_counter() - t0:.1f} s "
-              f"({len(plan.jobs)} runs, {n_jobs} processes, backend {args.backend})", file=sys.stderr)
+              f"({len(plan.jobs)} runs and {sum(len(r) for r in track_results.values())} track runs, {n_jobs} "
+              f"processes, backend {args.backend})", file=sys.stderr)
     return 0
 
 

@@ -19,6 +19,8 @@ control_effort_N2m2s           N^2 m^2 s  sum_k tau_k^2 dt, the integral of tau^
 chattering_Nm                  N m        sum_k |tau_(k+1) - tau_k|, the total variation of the torque
 saturation_frac                -          fraction of steps with |a_k| >= 1 (the torque at its limit)
 max_torque_Nm                  N m        max_k |tau_k|, the peak torque (results.csv only)
+chattering_rate_Nm_s           N m/s      sum_k |tau_(k+1) - tau_k| / (T dt): the total variation per second of
+                                          the episode, so that it does not depend on dt
 =============================  =========  ==================================================================
 
 Rows that ended early (termination) are reduced over their own samples only: pass ``n_steps``.
@@ -49,8 +51,10 @@ __all__ = [
     "Peak",
     "Total",
     "Variation",
+    "VariationRate",
     "aae_deg",
     "chattering",
+    "chattering_rate",
     "control_effort",
     "episode_metrics",
     "max_error_second_half_deg",
@@ -161,6 +165,15 @@ class Variation:
 
 
 @dataclass(frozen=True)
+class VariationRate(Variation):
+    """Total variation of the torque per second of the episode [N m/s]: :class:`Variation` / (n dt), with n
+    the row's episode steps. A torque signal sampled at any dt fine enough gives the same rate."""
+
+    def value(self, acc, count, last, dt):
+        return acc / (count * float(dt))
+
+
+@dataclass(frozen=True)
 class Metric:
     """One metric: its CSV column, unit, label (table headers), one-line description, the statistic that
     reduces it over the time axis (:class:`Total`, :class:`Peak`, :class:`LastExceedance`,
@@ -173,7 +186,7 @@ class Metric:
     unit: str
     label: str
     description: str
-    stat: Total | Peak | LastExceedance | Variation = field(repr=False, compare=False)
+    stat: Total | Peak | LastExceedance | Variation | VariationRate = field(repr=False, compare=False)
     fmt: str = "{:.4f}"
     table: str = "further"
     inf_text: str = ""
@@ -226,6 +239,12 @@ def chattering(tau: np.ndarray) -> np.ndarray:
     return np.sum(np.abs(np.diff(tau, axis=0)), axis=0)
 
 
+def chattering_rate(tau: np.ndarray, dt: float) -> np.ndarray:
+    """Total variation of the torque per second [N m/s]: sum_k |tau_(k+1) - tau_k| / (T dt), T samples."""
+    tau = np.asarray(tau, dtype=np.float64)
+    return chattering(tau) / (tau.shape[0] * float(dt))
+
+
 def saturation_fraction(action: np.ndarray) -> np.ndarray:
     """Fraction of samples with |a| >= 1 (the applied torque at +-tau_max)."""
     return np.mean(np.abs(np.asarray(action, dtype=np.float64)) >= 1.0, axis=0)
@@ -258,6 +277,9 @@ METRICS: tuple[Metric, ...] = (
            Total(lambda c: (np.abs(c.action) >= 1.0).astype(np.float64), lambda s, n, dt: s / n)),
     Metric("max_torque_Nm", "N m", "peak torque", "max |tau| over the episode",
            Peak(lambda c: np.abs(c.tau)), fmt="{:.1f}", table=""),
+    Metric("chattering_rate_Nm_s", "N m/s", "chattering rate",
+           "total variation of the torque per second of the episode, sum |tau_(k+1) - tau_k| / (T dt)",
+           VariationRate(), fmt="{:.4g}"),
 )
 """The registry: adding a metric is one entry here (the CSV column and the report tables follow)."""
 

@@ -96,6 +96,7 @@ class Job:
     trace_rows: np.ndarray  #: rows whose time series are kept for the figures (first seed of each q0)
     settle_threshold_deg: float  #: [deg] settling band
     train_seed: int | None = None  #: a trained agent's training seed (make_policy(..., seed=k)); None: fixed
+    track_limit: float | None = None  #: [N m] an effort track's actuator limit (smc_gym.tracks.deploy); None: none
 
     @property
     def scenario_name(self) -> str:
@@ -123,11 +124,20 @@ class Job:
             return cached
         sc = Scenario.from_dict(self.scenario)
         env = make_env(sc, len(self.seeds))
-        return sc, env, policy_api()[1](self.controller, env, **_seed_kw(self.train_seed))
+        return sc, env, _under_limit(policy_api()[1], self.track_limit)(self.controller, env, **_seed_kw(self.train_seed))
 
 
 def _seed_kw(train_seed: int | None) -> dict:
     return {} if train_seed is None else {"seed": int(train_seed)}
+
+
+def _under_limit(make_policy, limit: float | None):
+    """``make_policy`` deploying every policy under an effort track's actuator limit (smc_gym.tracks.deploy)."""
+    if limit is None:
+        return make_policy
+    from ..tracks import deploy
+
+    return lambda name, env, **kw: deploy(make_policy(name, env, **kw), limit, name)
 
 
 #: (scenario, controller, train seed) -> (Scenario, env, policy) built while planning; forked workers inherit it
@@ -144,6 +154,7 @@ class PlanRequest:
     seed_base: int = 0
     horizon: float | None = None  #: [s] override of every scenario's horizon
     settle_threshold_deg: float = 0.5  #: [deg]
+    tau_max: float | None = None  #: [N m] an effort track's limit: every scenario's tau_max, every agent's cap
 
 
 @dataclass
@@ -267,6 +278,8 @@ def _check_request(req: PlanRequest) -> None:
         raise EvalError(f"--settle-threshold={req.settle_threshold_deg}: must be a finite angle > 0 deg")
     if req.horizon is not None and not math.isfinite(req.horizon):
         raise EvalError(f"--horizon={req.horizon}: must be finite")
+    if req.tau_max is not None and not (math.isfinite(req.tau_max) and req.tau_max > 0):
+        raise EvalError(f"tau_max={req.tau_max}: must be a finite torque > 0 N m")
 
 
 def _load_scenarios(req: PlanRequest) -> list[Scenario]:
@@ -274,6 +287,8 @@ def _load_scenarios(req: PlanRequest) -> list[Scenario]:
     if not names:
         raise EvalError("no scenarios: configs/scenarios/ is empty and --scenarios was not given")
     overrides = {} if req.horizon is None else {"horizon": req.horizon}
+    if req.tau_max is not None:
+        overrides["tau_max"] = (req.tau_max, req.tau_max)
     scenarios, seen = [], set()
     for name in names:
         sc = load_scenario(name, **overrides)
@@ -368,6 +383,7 @@ def build_plan(req: PlanRequest, notice: Callable[[str], Any] = print,
     _check_request(req)
     scenarios = _load_scenarios(req)
     names_fn, make_policy, unavailable = policy_api()
+    make_policy = _under_limit(make_policy, req.tau_max)
     known = names_fn()
     wanted = _wanted(req, known)
     seeds = {sc.name: seeds_for(sc, req.seeds) for sc in scenarios}
@@ -398,7 +414,7 @@ def build_plan(req: PlanRequest, notice: Callable[[str], Any] = print,
             for sc in scenarios:
                 sc_env_policy = built[(sc.name, None if k == train_seeds[name] else k)]
                 _BUILT[(sc.name, name, k)] = sc_env_policy
-                jobs.append(Job(sc.to_dict(), name, *rows[sc.name], req.settle_threshold_deg, k))
+                jobs.append(Job(sc.to_dict(), name, *rows[sc.name], req.settle_threshold_deg, k, req.tau_max))
     if not runnable:
         raise EvalError("no controller to run" + (" (all were skipped)" if skipped else "")
                         + ("" if req.controllers is not None else f"; known: {', '.join(known)}"))

@@ -19,7 +19,10 @@ import platform
 import re
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from .. import metrics as _metrics
 from ..metrics import Metric
@@ -28,7 +31,9 @@ from .plan import Plan
 from .summary import BOOTSTRAP_RESAMPLES, IQM_MIN_SEEDS, SCORE, Summary
 
 __all__ = [
+    "OVER_MARK",
     "SWEEP_COLUMNS",
+    "TrackEntry",
     "arm_text",
     "cell",
     "csv_cell",
@@ -43,11 +48,15 @@ __all__ = [
     "provenance",
     "provenance_json",
     "provenance_lines",
+    "read_results",
     "results_columns",
     "results_csv",
     "scenario_tables",
     "score_cell",
     "sweep_csv",
+    "track_entries",
+    "track_sections",
+    "track_table",
     "tuned_section",
 ]
 
@@ -58,7 +67,7 @@ CSV_FLOAT = "{:.8g}"
 def results_columns() -> tuple[str, ...]:
     """results.csv's header: keys, every registered metric, then the run's facts."""
     return ("scenario", "controller", "seed", "joint", *[m.column for m in _metrics.METRICS],
-            "ic", "q0_1_rad", "q0_2_rad", "steps", "terminated", "episode_return", "note", "train_seed")
+            "ic", "q0_1_rad", "q0_2_rad", "steps", "terminated", "episode_return", "note", "train_seed", "track")
 
 
 
@@ -147,10 +156,13 @@ def _f(x) -> str:
     return fmt(float(x), CSV_FLOAT)
 
 
-def results_csv(plan: Plan, results: Sequence) -> str:
-    """The long table: one row per (scenario, controller, seed, joint), sorted."""
+def results_csv(plan: Plan, results: Sequence, track_results: dict[str, Sequence] | None = None) -> str:
+    """The long table: one row per (track, scenario, controller, seed, joint), sorted. ``track`` is '' for
+    the runs under each scenario's own tau_max, else the effort track whose limit the run had
+    (``track_results``: track name -> its results)."""
     rows = []
-    for res in results:
+    runs = [("", res) for res in results] + [(t, res) for t, rs in (track_results or {}).items() for res in rs]
+    for track, res in runs:
         per_row = getattr(res, "train_seed", None)
         returns = getattr(res, "episode_return", None)
         for i in res.leaderboard_rows:
@@ -160,8 +172,8 @@ def results_csv(plan: Plan, results: Sequence) -> str:
                              *[_f(res.metrics[m.column][i, j]) for m in _metrics.METRICS],
                              int(res.ic[i]), _f(res.q0[i, 0]), _f(res.q0[i, 1]), int(res.n_steps[i]),
                              int(bool(res.failure[i])), "" if returns is None else _f(returns[i]), res.failure[i],
-                             train_seed])
-    rows.sort(key=lambda r: (r[0], r[1], -1 if r[-1] == "" else r[-1], r[2], r[3]))
+                             train_seed, track])
+    rows.sort(key=lambda r: (r[-1], r[0], r[1], -1 if r[-2] == "" else r[-2], r[2], r[3]))
     return csv_text(results_columns(), rows)
 
 
@@ -351,3 +363,122 @@ def arm_text(sc) -> str:
     p = sc.plant().params
     values = ", ".join(f"{getattr(p, 'p' + str(i)):g}" for i in range(1, 6))
     return f"{sc.arm if isinstance(sc.arm, str) else 'custom'} arm, p = [{values}]"
+
+
+# --- effort tracks (smc_gym.tracks): one table per track, from results.csv --------------------------
+OVER_MARK = "†"  #: marks a figure over a track's budget (or limit): the entry is not ranked on that scenario
+
+
+def read_results(text: str) -> list[dict[str, str]]:
+    """results.csv's rows as dicts of strings (the ``track`` column '' where the file has none)."""
+    rows = list(csv.DictReader(io.StringIO(text)))
+    for r in rows:
+        r.setdefault("track", "")
+    return rows
+
+
+def _num(text: str) -> float:
+    return float(text) if text not in ("", None) else math.nan
+
+
+@dataclass(frozen=True)
+class TrackEntry:
+    """One policy on one scenario of a track, from its rows of results.csv."""
+
+    controller: str
+    score: float  #: mean over training seeds of the mean over runs of both joints' RMSE [deg]
+    n: int  #: runs
+    worst: dict  #: budget column -> max over runs and joints
+    over: tuple  #: ((column, value, budget), ...) exceeded: not ranked
+    terminated: int  #: runs that ended early
+    note: str  #: 'trained at cap X N m' for an agent trained at another cap
+
+    @property
+    def ranked(self) -> bool:
+        return not self.over
+
+
+def track_entries(rows: Sequence[dict], track, scenario: str) -> list[TrackEntry]:
+    """The entries of ``track`` on ``scenario`` (its rows: ``track`` column = its name), ranked ones first by
+    score (terminated last, as the main tables), then the ones over a budget, by name."""
+    from ..tracks import BUDGET_COLUMNS, cap_note, over_budget
+
+    mine: dict[str, list[dict]] = {}
+    for r in rows:
+        if r.get("track", "") == track.name and r["scenario"] == scenario and int(r["ic"]) >= 0:
+            mine.setdefault(r["controller"], []).append(r)
+    out = []
+    for name, rs in mine.items():
+        by_run: dict[tuple, list[float]] = {}
+        for r in rs:
+            by_run.setdefault((r["train_seed"], r["seed"]), []).append(_num(r["rmse_deg"]))
+        seeds = sorted({k[0] for k in by_run}, key=lambda x: (x == "", int(x) if x.isdigit() else -1))
+        per_seed = [float(np.mean([np.mean(v) for k, v in by_run.items() if k[0] == ts])) for ts in seeds]
+        worst = {c: max(_num(r[c]) if math.isfinite(_num(r[c])) else math.inf for r in rs) for c in BUDGET_COLUMNS}
+        terminated = len({(r["train_seed"], r["seed"]) for r in rs if r["terminated"] == "1"})
+        default_seed = int(seeds[0]) if seeds and seeds[0].isdigit() else None
+        out.append(TrackEntry(name, float(np.mean(per_seed)), len(by_run), worst, tuple(over_budget(track, worst)),
+                              terminated, cap_note(track, name, default_seed)))
+    return sorted(out, key=lambda e: (not e.ranked, e.terminated > 0, e.score if e.ranked else 0.0, e.controller))
+
+
+def _track_cell(e: TrackEntry, column: str, spec: str) -> str:
+    text = fmt(e.worst[column], spec)
+    return f"{text} {OVER_MARK}" if any(c == column for c, _, _ in e.over) else text
+
+
+def track_table(rows: Sequence[dict], track, scenario: str) -> list[str]:
+    """A track's table on one scenario: rank (or the mark), mean RMSE, the worst run's budgeted figures."""
+    from ..tracks import BUDGET_COLUMNS
+
+    entries = track_entries(rows, track, scenario)
+    if not entries:
+        return []
+    score = _metrics.metric(SCORE)
+    budgeted = [_metrics.metric(c) for c in BUDGET_COLUMNS]
+    head = ["rank", "controller", f"mean {score.label} [{_unit(score)}]",
+            *[f"max {m.label} [{_unit(m)}]" for m in budgeted], "note"]
+    body, r = [], 0
+    for e in entries:
+        r += e.ranked
+        note = "; ".join(x for x in (e.note, f"terminated early in {e.terminated}/{e.n} runs: ranked last"
+                                     if e.terminated and e.ranked else "") if x)
+        body.append([str(r) if e.ranked else OVER_MARK, md_escape(e.controller), fmt(e.score, score.fmt),
+                     *[_track_cell(e, m.column, m.fmt) for m in budgeted], md_escape(note)])
+    out = md_table(head, body, "rl" + "r" * (len(head) - 3) + "l", escape=False)
+    over = [e for e in entries if not e.ranked]
+    if over:
+        def figures(e):
+            return ", ".join(f"{c} {fmt(v, _metrics.metric(c).fmt)} > {b:g}" for c, v, b in e.over)
+
+        parts = [f"{md_escape(e.controller)} ({figures(e)})" for e in over]
+        out += ["", f"{OVER_MARK} over the track's budget on {md_escape(scenario)}, shown with its figure and not ranked "
+                f"here: {'; '.join(parts)}."]
+    return out
+
+
+def track_sections(rows: Sequence[dict], tracks: Sequence) -> list[str]:
+    """"Effort tracks": per track its limit and budgets, then one table per scenario it ranks that has rows
+    (the track's re-run, ``track`` column = its name); [] without tracks or rows."""
+    present = {(r.get("track", ""), r["scenario"]) for r in rows}
+    tracks = [t for t in tracks if any((t.name, sc) in present for sc in t.scenarios)]
+    if not tracks:
+        return []
+    lines = ["## Effort tracks", "",
+             "Each track (configs/tracks.yaml, docs/tracks.md) is one actuator limit applied to every policy: its "
+             "scenarios run again with tau_max = the limit on both joints (the env clips there; a trained agent's "
+             "action scale is set to the limit, smc_gym.tracks.deploy), and budgets on the torque per run and joint, "
+             "checked on every scenario the track ranks. Figures: max over runs and joints; mean RMSE as in the "
+             "tables above. An entry over a budget on a scenario is marked " + OVER_MARK + " and not ranked there. "
+             "An agent trained with another cap is noted 'trained at cap X N m': its torques are scaled to the "
+             "track's limit, not as trained.", ""]
+    for t in tracks:
+        budgets = ", ".join(f"{_metrics.metric(c).label} <= {v:g} {_unit(_metrics.metric(c))}"
+                            for c, v in t.budgets.values().items())
+        lines += [f"### Track {md_escape(t.name)}: limit {t.tau_max:g} N m", "", md_escape(t.description), "",
+                  f"Budgets per run and joint: {budgets}.", ""]
+        for sc in t.scenarios:
+            table = track_table(rows, t, sc)
+            if table:
+                lines += [f"#### {md_escape(t.name)} / {md_escape(sc)}", "", *table, ""]
+    return lines
