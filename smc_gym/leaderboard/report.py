@@ -449,12 +449,17 @@ def track_table(rows: Sequence[dict], track, scenario: str) -> list[str]:
     over = [e for e in entries if not e.ranked]
     if over:
         def figures(e):
-            return ", ".join(f"{c} {fmt(v, _metrics.metric(c).fmt)} > {b:g}" for c, v, b in e.over)
+            return ", ".join(f"{c} {fmt(v, _metrics.metric(c).fmt)} > {_budget(b)}" for c, v, b in e.over)
 
         parts = [f"{md_escape(e.controller)} ({figures(e)})" for e in over]
         out += ["", f"{OVER_MARK} over the track's budget on {md_escape(scenario)}, shown with its figure and not ranked "
                 f"here: {'; '.join(parts)}."]
     return out
+
+
+def _budget(v: float) -> str:
+    """A budget as written in tracks.yaml: '300,000' for a whole number, else '%g'."""
+    return f"{v:,.0f}" if float(v).is_integer() else f"{v:g}"
 
 
 def track_sections(rows: Sequence[dict], tracks: Sequence) -> list[str]:
@@ -473,7 +478,7 @@ def track_sections(rows: Sequence[dict], tracks: Sequence) -> list[str]:
              "An agent trained with another cap is noted 'trained at cap X N m': its torques are scaled to the "
              "track's limit, not as trained.", ""]
     for t in tracks:
-        budgets = ", ".join(f"{_metrics.metric(c).label} <= {v:g} {_unit(_metrics.metric(c))}"
+        budgets = ", ".join(f"{_metrics.metric(c).label} <= {_budget(v)} {_unit(_metrics.metric(c))}"
                             for c, v in t.budgets.values().items())
         lines += [f"### Track {md_escape(t.name)}: limit {t.tau_max:g} N m", "", md_escape(t.description), "",
                   f"Budgets per run and joint: {budgets}.", ""]
