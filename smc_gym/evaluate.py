@@ -4,13 +4,21 @@ Usage::
 
     python -m smc_gym.evaluate [--scenarios a,b] [--controllers x,y] [--seeds N] [--out DIR]
                                [--seed BASE] [--horizon S] [--settle-threshold DEG] [--jobs J]
-                               [--backend local|ray] [--address ADDR] [--no-figures] [--quiet]
+                               [--backend local|ray] [--address ADDR] [--tracks T,U|FILE|none]
+                               [--no-figures] [--quiet]
 
 Defaults: every scenario under configs/scenarios/, every policy :func:`smc_gym.policies.make_policy`
 knows (a trained agent whose files are missing is skipped with a one-line notice), each scenario's own
 number of seeds (``evaluation.seeds``; 5 where it leaves it open; ``--seeds`` overrides every scenario),
 ``--out leaderboard``. ``--scenarios`` also takes YAML paths; ``--horizon`` overrides every scenario's
 horizon (short runs for tests and quick looks).
+
+Effort tracks (:mod:`smc_gym.tracks`, configs/tracks.yaml; ``--tracks`` picks some, a YAML file's, or
+none): after the main run, each track's scenarios run again with every policy under the track's actuator
+limit (the env's tau_max on both joints; an agent's action scale set to it). Their rows are results.csv's
+rows with ``track`` = the track's name (the main run's have ''), and leaderboard.md ranks each track
+separately: an entry over one of its budgets on a scenario is shown with its figure, marked and not ranked
+there.
 
 This module composes the generic core :mod:`smc_gym.leaderboard` (plan, run, summary, report, staging)
 with the paper's reproduction :mod:`smc_gym.paper` (Table 1, the claims, the figures); see both for how
@@ -228,7 +236,7 @@ def _main(argv: Sequence[str] | None) -> int:
                 return _fail(exc)
             except Exception as exc:  # a run failed midway (or a worker died): nothing in DIR changes
                 return _fail(f"a run failed: {type(exc).__name__}: {exc}")
-            track_results = {}
+            track_results, track_jobs = {}, 0
             for track in tracks:  # each track's scenarios again, every policy under its limit (smc_gym.tracks)
                 treq = _track_request(plan.request, plan, track)
                 if treq is None:
@@ -236,6 +244,7 @@ def _main(argv: Sequence[str] | None) -> int:
                 try:
                     tplan = build_plan(treq, notice=lambda m: None)
                     budget.check(tplan, n_jobs)
+                    track_jobs += len(tplan.jobs)
                 except (EvalError, ConfigError) as exc:
                     return _fail(f"track {track.name!r}: {exc}")
                 try:
@@ -256,7 +265,7 @@ def _main(argv: Sequence[str] | None) -> int:
     if not args.quiet:
         report.print_summary(plan, rank(results))
         print(f"wrote {len(written)} files to {out.out}/ in {time.perf_counter() - t0:.1f} s "
-              f"({len(plan.jobs)} runs and {sum(len(r) for r in track_results.values())} track runs, {n_jobs} "
+              f"({len(plan.jobs)} runs and {track_jobs} runs of {len(track_results)} tracks, {n_jobs} "
               f"processes, backend {args.backend})", file=sys.stderr)
     return 0
 

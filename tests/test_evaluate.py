@@ -110,6 +110,9 @@ def test_end_to_end_all_outputs(tmp_path, capsys):
     assert not list(out.glob(".evaluate-*"))  # no staging left
 
     rows = read_csv(out / "results.csv")
+    from smc_gym.tracks import track_names  # every track's re-run follows the main run's rows (track '')
+    assert sorted({r["track"] for r in rows}) == sorted(["", *track_names()])
+    rows = [r for r in rows if r["track"] == ""]
     assert list(rows[0])[:6] == ["scenario", "controller", "seed", "joint", "rmse_deg", "aae_deg"]
     for col in ("settling_time_s", "max_err_2nd_half_deg", "control_effort_N2m2s", "chattering_Nm", "saturation_frac"):
         assert col in rows[0]
