@@ -18,7 +18,8 @@ none): after the main run, each track's scenarios run again with every policy un
 limit (the env's tau_max on both joints; an agent's action scale set to it). Their rows are results.csv's
 rows with ``track`` = the track's name (the main run's have ''), and leaderboard.md ranks each track
 separately: an entry over one of its budgets on a scenario is shown with its figure, marked and not ranked
-there.
+there. Where a track's limit is its scenarios' own tau_max, a fixed controller's main-run rows are its rows
+(the same run); only the trained agents run again.
 
 This module composes the generic core :mod:`smc_gym.leaderboard` (plan, run, summary, report, staging)
 with the paper's reproduction :mod:`smc_gym.paper` (Table 1, the claims, the figures); see both for how
@@ -143,14 +144,22 @@ def _tracks(text: str | None) -> tuple[Track, ...]:
     return tuple(by_name[n] for n in names)
 
 
-def _track_request(req: PlanRequest, plan: Plan, track: Track) -> PlanRequest | None:
-    """The request that runs ``track``'s scenarios of ``plan`` (every runnable policy) under its limit; None
-    when the plan has none of them."""
+def _track_request(req: PlanRequest, plan: Plan, track: Track) -> tuple[PlanRequest | None, set[str]]:
+    """(the request that runs ``track``'s scenarios of ``plan`` under its limit, or None when nothing needs
+    to run; the scenarios whose fixed controllers' main-run results are the track's as they are). Where the
+    limit is every one of those scenarios' own tau_max, a fixed controller runs exactly as in the main run, so
+    only the trained agents (whose action scale the track sets) run again."""
     names = list(req.scenarios) if req.scenarios is not None else scenario_names()
-    mine = tuple(n for n, sc in zip(names, plan.scenarios, strict=True) if sc.name in track.scenarios)
+    mine = [(n, sc) for n, sc in zip(names, plan.scenarios, strict=True) if sc.name in track.scenarios]
     if not mine:
-        return None
-    return dataclasses.replace(req, scenarios=mine, controllers=tuple(plan.controllers), tau_max=float(track.tau_max))
+        return None, set()
+    same = all(tuple(sc.tau_max) == (track.tau_max, track.tau_max) for _, sc in mine)
+    controllers = [c for c in plan.controllers if not same or c in plan.train_seeds]
+    reuse = {sc.name for _, sc in mine} if same else set()
+    if not controllers:
+        return None, reuse
+    return dataclasses.replace(req, scenarios=tuple(n for n, _ in mine), controllers=tuple(controllers),
+                               tau_max=float(track.tau_max)), reuse
 
 
 def _request(args: argparse.Namespace) -> PlanRequest:
@@ -238,7 +247,9 @@ def _main(argv: Sequence[str] | None) -> int:
                 return _fail(f"a run failed: {type(exc).__name__}: {exc}")
             track_results, track_jobs = {}, 0
             for track in tracks:  # each track's scenarios again, every policy under its limit (smc_gym.tracks)
-                treq = _track_request(plan.request, plan, track)
+                treq, reuse = _track_request(plan.request, plan, track)
+                track_results[track.name] = [r for r in results if r.scenario in reuse and r.controller not in
+                                             plan.train_seeds]
                 if treq is None:
                     continue
                 try:
@@ -248,8 +259,8 @@ def _main(argv: Sequence[str] | None) -> int:
                 except (EvalError, ConfigError) as exc:
                     return _fail(f"track {track.name!r}: {exc}")
                 try:
-                    track_results[track.name] = run_all(tplan, n_jobs, progress=not args.quiet, backend=args.backend,
-                                                        address=args.address)
+                    track_results[track.name] += run_all(tplan, n_jobs, progress=not args.quiet, backend=args.backend,
+                                                         address=args.address)
                 except Exception as exc:
                     return _fail(f"a run of track {track.name!r} failed: {type(exc).__name__}: {exc}")
             try:
