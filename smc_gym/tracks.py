@@ -116,6 +116,7 @@ def load_tracks(path: str | os.PathLike | None = None) -> tuple[Track, ...]:
 
 
 def track_names(path: str | os.PathLike | None = None) -> list[str]:
+    """The names of :func:`load_tracks`, in file order."""
     return [t.name for t in load_tracks(path)]
 
 
