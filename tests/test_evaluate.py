@@ -171,7 +171,7 @@ def test_one_batch_per_scenario_and_policy(tmp_path, monkeypatch):
     monkeypatch.setattr(lb_run, "run_batch", spy)
     monkeypatch.setattr(lb_plan, "make_env", spy_env)
     assert ev.main(["--scenarios", "case1,initial-conditions", "--controllers", "proposed", "--seeds", "3",
-                    "--seed", "10", "--horizon", H, "--quiet", "--no-figures", "--jobs", "1",
+                    "--seed", "10", "--horizon", H, "--quiet", "--no-figures", "--jobs", "1", "--tracks", "none",
                     "--out", str(tmp_path / "o")]) == 0
     assert sorted(s[:2] for s in seen) == [("case1", "proposed"), ("initial-conditions", "proposed")]
     by = {s[0]: s for s in seen}
@@ -507,7 +507,7 @@ def test_every_training_seed_runs_and_the_agent_is_one_entry(tmp_path):
     seeds = agent_seeds(AGENTS_DIR / "residual-sac")
     if len(seeds) < 2:
         pytest.skip("residual-sac has fewer than 2 trained seeds here")
-    args = ["--scenarios", "case1", "--controllers", "proposed,proposed-tuned,residual-sac", *BASE]
+    args = ["--scenarios", "case1", "--controllers", "proposed,proposed-tuned,residual-sac", "--tracks", "none", *BASE]
     assert ev.main([*args, "--out", str(tmp_path / "a"), "--jobs", "2"]) == 0  # with figures (merged traces)
     assert ev.main([*args, "--out", str(tmp_path / "b"), "--jobs", "1", "--no-figures"]) == 0
     rows = read_csv(tmp_path / "a" / "results.csv")
