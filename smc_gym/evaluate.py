@@ -178,6 +178,8 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
 
     ranked = rank(results)
     prov = report.provenance(plan, command)
+    if tracks:  # the tracks the track tables were ranked by, as declared
+        prov["tracks"] = [dataclasses.asdict(t) for t in tracks]
     written: list[Path] = []
     figure_names: list[str] = []
     if figures:

@@ -3,6 +3,7 @@ the leaderboard's promise: no entry ranked in a track exceeds that track's limit
 where it is ranked (checked from results.csv against the ranked rows of leaderboard.md's track tables)."""
 import csv
 import io
+import json
 import re
 import subprocess
 import sys
@@ -110,6 +111,8 @@ def test_small_run_ranks_each_track_within_its_budgets(small_run):
     # td3 (trained at 0.2 x 1000 N m) is flagged in the 1000 N m track, not in the 150 N m one
     wide = md.split("#### wide / case2")[1].split("####")[0]
     assert re.search(r"\| td3 \|.*trained at cap 200 N m", wide)
+    prov = json.loads((d / "out" / "provenance.json").read_text())
+    assert [(t["name"], t["tau_max"]) for t in prov["tracks"]] == [("tight", 150.0), ("wide", 1000.0)]
 
 
 def test_the_check_fails_on_a_planted_violation(small_run):
