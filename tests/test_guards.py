@@ -77,7 +77,7 @@ def test_a_non_canonical_seed_folder_is_refused_never_counted(agents, tmp_path, 
     shutil.rmtree(agents / "sac" / stray)  # removed: every seed runs, once
     assert _evaluate(tmp_path, "sac") == 0
     rows = _rows(tmp_path / "out" / "results.csv")
-    assert sorted(r["train_seed"] for r in rows) == ["0", "0", "1", "1"]  # 1 run x 2 joints per seed
+    assert sorted(r["train_seed"] for r in rows if r["track"] == "") == ["0", "0", "1", "1"]  # 1 run x 2 joints per seed
 
 
 def test_a_seed_folder_without_its_card_is_refused(agents, tmp_path, capsys):
