@@ -4,13 +4,22 @@ Usage::
 
     python -m smc_gym.evaluate [--scenarios a,b] [--controllers x,y] [--seeds N] [--out DIR]
                                [--seed BASE] [--horizon S] [--settle-threshold DEG] [--jobs J]
-                               [--backend local|ray] [--address ADDR] [--no-figures] [--quiet]
+                               [--backend local|ray] [--address ADDR] [--tracks T,U|FILE|none]
+                               [--no-figures] [--quiet]
 
 Defaults: every scenario under configs/scenarios/, every policy :func:`smc_gym.policies.make_policy`
 knows (a trained agent whose files are missing is skipped with a one-line notice), each scenario's own
 number of seeds (``evaluation.seeds``; 5 where it leaves it open; ``--seeds`` overrides every scenario),
 ``--out leaderboard``. ``--scenarios`` also takes YAML paths; ``--horizon`` overrides every scenario's
 horizon (short runs for tests and quick looks).
+
+Effort tracks (:mod:`smc_gym.tracks`, configs/tracks.yaml; ``--tracks`` picks some, a YAML file's, or
+none): after the main run, each track's scenarios run again with every policy under the track's actuator
+limit (the env's tau_max on both joints; an agent's action scale set to it). Their rows are results.csv's
+rows with ``track`` = the track's name (the main run's have ''), and leaderboard.md ranks each track
+separately: an entry over one of its budgets on a scenario is shown with its figure, marked and not ranked
+there. Where a track's limit is its scenarios' own tau_max, a fixed controller's main-run rows are its rows
+(the same run); only the trained agents run again.
 
 This module composes the generic core :mod:`smc_gym.leaderboard` (plan, run, summary, report, staging)
 with the paper's reproduction :mod:`smc_gym.paper` (Table 1, the claims, the figures); see both for how
@@ -35,6 +44,7 @@ available memory) is refused before any work, exit 2: :mod:`smc_gym.leaderboard.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -56,6 +66,8 @@ from .paper.figures import FIGURE_CAPTIONS, captions
 from .parallel import add_backend_arguments, cli_main
 from .cli import Parser, add_jobs, add_out, add_quiet, add_seeds
 from .provenance import portable_command
+from .scenarios import scenario_names
+from .tracks import Track, load_tracks
 
 __all__ = [
     "OUTPUT_FILES",
@@ -95,6 +107,10 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"settling band |e| < DEG degrees (default: {DEFAULT_SETTLE_THRESHOLD_DEG})")
     add_jobs(p)
     add_backend_arguments(p)
+    p.add_argument("--tracks", default=None,
+                   help="comma-separated effort tracks of configs/tracks.yaml, or a tracks YAML path, or 'none': each "
+                        "track's scenarios run again under its actuator limit and are ranked per track (default: every "
+                        "track)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_quiet(p)
     return p
@@ -109,35 +125,78 @@ def _split(text: str | None) -> tuple[str, ...] | None:
     return items
 
 
+def _tracks(text: str | None) -> tuple[Track, ...]:
+    """The tracks --tracks asks for: every track (None), a YAML file's, the named ones, or none."""
+    if text is not None and text.strip() == "none":
+        return ()
+    if text is not None and Path(text.strip()).suffix in (".yaml", ".yml"):
+        return load_tracks(text.strip())
+    tracks = load_tracks()
+    if text is None:
+        return tracks
+    by_name = {t.name: t for t in tracks}
+    names = _split(text) or ()
+    for name in names:
+        if name not in by_name:
+            raise EvalError(f"--tracks: unknown track {name!r}; known: {', '.join(by_name)}, or a YAML path, or none")
+    if len(set(names)) != len(names):
+        raise EvalError("--tracks: a track is given twice")
+    return tuple(by_name[n] for n in names)
+
+
+def _track_request(req: PlanRequest, plan: Plan, track: Track) -> tuple[PlanRequest | None, set[str]]:
+    """(the request that runs ``track``'s scenarios of ``plan`` under its limit, or None when nothing needs
+    to run; the scenarios whose fixed controllers' main-run results are the track's as they are). Where the
+    limit is every one of those scenarios' own tau_max, a fixed controller runs exactly as in the main run, so
+    only the trained agents (whose action scale the track sets) run again."""
+    names = list(req.scenarios) if req.scenarios is not None else scenario_names()
+    mine = [(n, sc) for n, sc in zip(names, plan.scenarios, strict=True) if sc.name in track.scenarios]
+    if not mine:
+        return None, set()
+    same = all(tuple(sc.tau_max) == (track.tau_max, track.tau_max) for _, sc in mine)
+    controllers = [c for c in plan.controllers if not same or c in plan.train_seeds]
+    reuse = {sc.name for _, sc in mine} if same else set()
+    if not controllers:
+        return None, reuse
+    return dataclasses.replace(req, scenarios=tuple(n for n, _ in mine), controllers=tuple(controllers),
+                               tau_max=float(track.tau_max)), reuse
+
+
 def _request(args: argparse.Namespace) -> PlanRequest:
     return PlanRequest(_split(args.scenarios), _split(args.controllers), args.seeds, args.seed, args.horizon,
                        args.settle_threshold)
 
 
 def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: bool, jobs: int = 1,
-                  command: str = PROG, robustness: Path | None = None) -> list[Path]:
+                  command: str = PROG, robustness: Path | None = None,
+                  track_results: dict[str, list[RunResult]] | None = None, tracks: Sequence[Track] = ()) -> list[Path]:
     """Write every output into ``staging``; returns the relative paths written. ``robustness``: the
     robustness study's CSV (``python -m smc_gym.robustness``) the paper check judges its robustness claim
-    on, when it exists."""
+    on, when it exists. ``track_results``: track name -> the results of its re-run under its limit (rows of
+    results.csv with that ``track``), ranked per track in leaderboard.md."""
     from .paper import figures as paper_figures
 
     ranked = rank(results)
     prov = report.provenance(plan, command)
+    if tracks:  # the tracks the track tables were ranked by, as declared
+        prov["tracks"] = [dataclasses.asdict(t) for t in tracks]
     written: list[Path] = []
     figure_names: list[str] = []
     if figures:
         (staging / "figures").mkdir(exist_ok=True)
         figure_names = paper_figures.make_figures(results, plan.bounds, staging / "figures", plan.settle_threshold_deg, jobs)
         written += [Path("figures") / name for name in figure_names]
-    results_text = report.results_csv(plan, results)
+    results_text = report.results_csv(plan, results)  # the main run's rows: the aggregate and the statistics' figures
     extra_figures = stats.write_figures(results_text, staging / "figures") if figures else []
     written += [Path("figures") / name for name, _caption in extra_figures]
     has_sweep = any(len(r.sweep_rows) for r in results)
     link = ["## Paper check", "", "The paper's Table 1 beside ours (under both readings of its unit) and a verdict on "
             "each claim of its simulation section: [paper_check.md](paper_check.md)."
             + (" Settling sweep data: settling_sweep.csv." if has_sweep else ""), ""]
+    csv_text = report.results_csv(plan, results, track_results)
+    link = [*report.track_sections(report.read_results(csv_text), tracks), *link]
     files = {
-        "results.csv": results_text,
+        "results.csv": csv_text,
         "provenance.json": report.provenance_json(prov),
         "leaderboard.md": report.leaderboard_md(plan, ranked, prov, [*report.aggregate_section(results_text), *link],
                                                 [*captions(figure_names), *extra_figures], generator=PROG),
@@ -177,6 +236,7 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         args = _parser().parse_args(argv)
         out = _output_set(args)  # DIR checked before any work
+        tracks = _tracks(args.tracks)
         n_jobs = args.jobs or min(2, os.cpu_count() or 1)
         plan = build_plan(_request(args), notice=lambda m: print(m, file=sys.stderr),
                           precheck=lambda jobs: budget.check(SimpleNamespace(jobs=jobs), n_jobs))  # before building
@@ -191,10 +251,29 @@ def _main(argv: Sequence[str] | None) -> int:
                 return _fail(exc)
             except Exception as exc:  # a run failed midway (or a worker died): nothing in DIR changes
                 return _fail(f"a run failed: {type(exc).__name__}: {exc}")
+            track_results, track_jobs = {}, 0
+            for track in tracks:  # each track's scenarios again, every policy under its limit (smc_gym.tracks)
+                treq, reuse = _track_request(plan.request, plan, track)
+                track_results[track.name] = [r for r in results if r.scenario in reuse and r.controller not in
+                                             plan.train_seeds]
+                if treq is None:
+                    continue
+                try:
+                    tplan = build_plan(treq, notice=lambda m: None)
+                    budget.check(tplan, n_jobs)
+                    track_jobs += len(tplan.jobs)
+                except (EvalError, ConfigError) as exc:
+                    return _fail(f"track {track.name!r}: {exc}")
+                try:
+                    track_results[track.name] += run_all(tplan, n_jobs, progress=not args.quiet, backend=args.backend,
+                                                         address=args.address)
+                except Exception as exc:
+                    return _fail(f"a run of track {track.name!r} failed: {type(exc).__name__}: {exc}")
             try:
                 written = write_outputs(plan, results, out.dir, figures=not args.no_figures, jobs=n_jobs,
                                         command=portable_command(PROG, argv),
-                                        robustness=out.out / "robustness" / "robustness.csv")
+                                        robustness=out.out / "robustness" / "robustness.csv",
+                                        track_results=track_results, tracks=tracks)
             except Exception as exc:
                 return _fail(f"writing the outputs failed: {type(exc).__name__}: {exc}")
             out.commit()
@@ -203,7 +282,8 @@ def _main(argv: Sequence[str] | None) -> int:
     if not args.quiet:
         report.print_summary(plan, rank(results))
         print(f"wrote {len(written)} files to {out.out}/ in {time.perf_counter() - t0:.1f} s "
-              f"({len(plan.jobs)} runs, {n_jobs} processes, backend {args.backend})", file=sys.stderr)
+              f"({len(plan.jobs)} runs and {track_jobs} runs of {len(track_results)} tracks, {n_jobs} "
+              f"processes, backend {args.backend})", file=sys.stderr)
     return 0
 
 

@@ -110,6 +110,9 @@ def test_end_to_end_all_outputs(tmp_path, capsys):
     assert not list(out.glob(".evaluate-*"))  # no staging left
 
     rows = read_csv(out / "results.csv")
+    from smc_gym.tracks import track_names  # every track's re-run follows the main run's rows (track '')
+    assert sorted({r["track"] for r in rows}) == sorted(["", *track_names()])
+    rows = [r for r in rows if r["track"] == ""]
     assert list(rows[0])[:6] == ["scenario", "controller", "seed", "joint", "rmse_deg", "aae_deg"]
     for col in ("settling_time_s", "max_err_2nd_half_deg", "control_effort_N2m2s", "chattering_Nm", "saturation_frac"):
         assert col in rows[0]
@@ -168,7 +171,7 @@ def test_one_batch_per_scenario_and_policy(tmp_path, monkeypatch):
     monkeypatch.setattr(lb_run, "run_batch", spy)
     monkeypatch.setattr(lb_plan, "make_env", spy_env)
     assert ev.main(["--scenarios", "case1,initial-conditions", "--controllers", "proposed", "--seeds", "3",
-                    "--seed", "10", "--horizon", H, "--quiet", "--no-figures", "--jobs", "1",
+                    "--seed", "10", "--horizon", H, "--quiet", "--no-figures", "--jobs", "1", "--tracks", "none",
                     "--out", str(tmp_path / "o")]) == 0
     assert sorted(s[:2] for s in seen) == [("case1", "proposed"), ("initial-conditions", "proposed")]
     by = {s[0]: s for s in seen}
@@ -504,7 +507,7 @@ def test_every_training_seed_runs_and_the_agent_is_one_entry(tmp_path):
     seeds = agent_seeds(AGENTS_DIR / "residual-sac")
     if len(seeds) < 2:
         pytest.skip("residual-sac has fewer than 2 trained seeds here")
-    args = ["--scenarios", "case1", "--controllers", "proposed,proposed-tuned,residual-sac", *BASE]
+    args = ["--scenarios", "case1", "--controllers", "proposed,proposed-tuned,residual-sac", "--tracks", "none", *BASE]
     assert ev.main([*args, "--out", str(tmp_path / "a"), "--jobs", "2"]) == 0  # with figures (merged traces)
     assert ev.main([*args, "--out", str(tmp_path / "b"), "--jobs", "1", "--no-figures"]) == 0
     rows = read_csv(tmp_path / "a" / "results.csv")
