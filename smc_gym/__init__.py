@@ -18,6 +18,15 @@ if ENV_ID not in registry:
         # 20 s scenario runs 20 s; gym.make(..., max_episode_steps=n) only shortens (as for any Gymnasium env)
     )
 
+ARM_ENV_ID = "ArmTracking-v0"  #: the n-DOF arms of smc_gym.arms (smc_gym.envs.arm_tracking)
+
+if ARM_ENV_ID not in registry:
+    register(
+        id=ARM_ENV_ID,
+        entry_point="smc_gym.envs.arm_tracking:ArmTrackingEnv",
+        vector_entry_point="smc_gym.envs.arm_tracking:ArmTrackingVectorEnv",
+    )
+
 
 def make_policy(name, env, **overrides):
     """A fixed or trained policy by name, with the stable-baselines3 ``predict`` interface
