@@ -52,6 +52,8 @@ class BasePolicy:
     state_name: str = "state"
     #: rows the policy is built for (per-row gains), or None for any number of rows
     n_rows: int | None = None
+    #: length of one observation (TwoLinkTracking's OBS_DIM; 7 n for an n-joint arm, smc_gym.control.arm)
+    obs_dim: int = OBS_DIM
 
     def initial_state(self, n_envs: int = 1) -> np.ndarray | None:
         """The state of a fresh episode, (n_envs, *state_shape) zeros (None for a stateless policy)."""
@@ -69,8 +71,9 @@ class BasePolicy:
         single = obs.ndim == 1
         if single:
             obs = obs[None]
-        if obs.ndim != 2 or obs.shape[1] != OBS_DIM:
-            raise ValueError(f"observation of shape {np.shape(observation)}: expected ({OBS_DIM},) or (n_envs, {OBS_DIM})")
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"observation of shape {np.shape(observation)}: expected ({self.obs_dim},) or "
+                             f"(n_envs, {self.obs_dim})")
         n = obs.shape[0]
         if self.n_rows is not None and n != self.n_rows:
             raise ValueError(f"observation of {n} rows: this policy has per-row gains for exactly {self.n_rows} rows")

@@ -39,7 +39,7 @@ from .env_access import env_attribute
 from .family import FamilyConfig
 from .model import NominalModel
 
-__all__ = ["PIDConfig", "PIDPolicy", "pole_placement_gains"]
+__all__ = ["PIDConfig", "PIDPolicy", "pid_law", "pole_placement_gains"]
 
 _W = "pid"
 
@@ -123,12 +123,18 @@ class PIDPolicy(ConfiguredPolicy):
         return {"kp": self._kp.copy(), "ki": self._ki.copy(), "kd": self._kd.copy(), "z_max": self._z_max.copy()}
 
     def _torque(self, obs, z):
-        e, e_dot = obs[:, OBS_E], obs[:, OBS_EDOT]
-        tau = -(self._kp * e + self._ki * z + self._kd * e_dot)  # PID on e (Astrom and Hagglund 2006, Ch. 3)
-        if self._gravity.any():
-            tau = tau + self._gravity * self.model.gravity(obs[:, OBS_Q])  # optional gravity compensation G_hat(q)
-        # conditional integration (Astrom and Hagglund 2006, Sec. 3.5): hold where saturated and winding up
-        hold = (np.abs(tau) > self.tau_max) & (e * tau < 0.0)
-        z_next = np.where(hold, z, z + self.dt * e)  # forward Euler of z_dot = e
-        z_next = np.minimum(np.maximum(z_next, -self._z_max), self._z_max)  # clamp |z| <= z_max
-        return tau, z_next
+        return pid_law(self, obs[:, OBS_E], obs[:, OBS_EDOT], obs[:, OBS_Q], z)
+
+
+def pid_law(pid, e, e_dot, q, z):
+    """(tau [N m], z_next [rad s]) of the PID law with anti-windup (module docstring) for any number of joints;
+    ``pid`` has the per-joint arrays _kp, _ki, _kd, _z_max, _gravity, tau_max, the period dt and the
+    nominal ``model`` (its gravity G_hat(q))."""
+    tau = -(pid._kp * e + pid._ki * z + pid._kd * e_dot)  # PID on e (Astrom and Hagglund 2006, Ch. 3)
+    if pid._gravity.any():
+        tau = tau + pid._gravity * pid.model.gravity(q)  # optional gravity compensation G_hat(q)
+    # conditional integration (Astrom and Hagglund 2006, Sec. 3.5): hold where saturated and winding up
+    hold = (np.abs(tau) > pid.tau_max) & (e * tau < 0.0)
+    z_next = np.where(hold, z, z + pid.dt * e)  # forward Euler of z_dot = e
+    z_next = np.minimum(np.maximum(z_next, -pid._z_max), pid._z_max)  # clamp |z| <= z_max
+    return tau, z_next

@@ -1,0 +1,136 @@
+r"""Computed torque and PID for the n-joint arms of ArmTracking-v0 (smc_gym.envs.arm_tracking).
+
+The same laws as :mod:`.computed_torque` and :mod:`.pid`, on n joints:
+
+    computed torque   tau = M_hat(q) (ddq_d - Kd e_dot - Kp e) + C_hat(q, dq) dq + G_hat(q)
+    PID               tau_i = -(Kp_i e_i + Ki_i z_i + Kd_i e_dot_i) [+ G_hat_i(q)],  z_i = integral of e_i dt
+
+with the nominal model of the env's ``nominal_arm`` (a :class:`~smc_gym.arms.SerialArm`: M_hat u + C_hat dq
++ G_hat is its RNEA, through :class:`.model.NominalModel`), the PID law and anti-windup of
+:func:`.pid.pid_law` (one function for both), and its pole-placement rule :func:`.pid.pole_placement_gains`
+with J_i = the largest M_ii(q) over :data:`INERTIA_SAMPLES` seeded configurations inside the joint limits
+(the two-link rule takes the closed-form maximum; Routh-Hurwitz leaves margin for a true inertia up to 9 J).
+
+Gains are per joint: a number (every joint) or n numbers. Why new classes rather than the two-link ones: the
+two-link configs (:class:`.computed_torque.ComputedTorqueConfig`, :class:`.pid.PIDConfig`) validate gains as
+2-vectors and their policies check tau_max as a 2-vector and read the TwoLinkTracking observation slices; these
+classes take the configs' scalar gains (``from_config``) or per-joint gains of any length, and read the layout
+of :func:`smc_gym.envs.arm_tracking.obs_slices`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .base import TorquePolicy
+from .env_access import env_attribute
+from .model import NominalModel
+from .pid import pid_law, pole_placement_gains
+
+__all__ = ["ArmComputedTorquePolicy", "ArmPIDPolicy", "joint_gain", "max_joint_inertia"]
+
+INERTIA_SAMPLES = 512  #: configurations sampled for the PID rule's J_i = max M_ii(q)
+
+
+def joint_gain(value, n: int, name: str, ok=lambda v: v > 0, allowed: str = "> 0") -> np.ndarray:
+    """``value`` (a number or n numbers) as a float64 (n,) array; a ValueError of one line unless finite and
+    ``ok`` on every joint."""
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r}: expected a number or {n} numbers (per joint)") from None
+    if not (np.all(np.isfinite(arr)) and np.all(ok(arr))):
+        raise ValueError(f"{name}={value!r}: allowed finite values {allowed}")
+    return arr
+
+
+def max_joint_inertia(arm, lower, upper, samples: int = INERTIA_SAMPLES) -> np.ndarray:
+    """max over ``samples`` seeded configurations q (uniform in [lower, upper], +-pi where unbounded) of the
+    diagonal M_ii(q) [kg m^2], (n,)."""
+    lo = np.where(np.isfinite(lower), lower, -np.pi)
+    hi = np.where(np.isfinite(upper), upper, np.pi)
+    q = np.random.default_rng(0).uniform(lo, hi, (samples, len(lo)))
+    return np.diagonal(arm.mass_matrix(q), axis1=1, axis2=2).max(axis=0)
+
+
+class _ArmPolicy(TorquePolicy):
+    """The predict contract of :class:`.base.BasePolicy` for an n-joint arm (observation 7 n, action n)."""
+
+    def _setup(self, arm, tau_max) -> None:
+        self.model = NominalModel(arm)
+        self.n = n = arm.dof
+        self.obs_dim = 7 * n
+        self.tau_max = joint_gain(tau_max, n, "tau_max", allowed="> 0 N m")
+        self._inv_tau_max = 1.0 / self.tau_max
+        s = slice
+        self._q, self._dq, self._ddqd = s(0, n), s(n, 2 * n), s(4 * n, 5 * n)
+        self._e, self._edot = s(5 * n, 6 * n), s(6 * n, 7 * n)
+
+
+class ArmComputedTorquePolicy(_ArmPolicy):
+    """Computed torque on n joints (module docstring); stateless. ``kp`` [1/s^2], ``kd`` [1/s] per joint."""
+
+    def __init__(self, arm, tau_max, kp=100.0, kd=20.0):
+        self._setup(arm, tau_max)
+        # e'' + kd e' + kp e = 0 is exponentially stable iff kp > 0 and kd > 0 (Routh-Hurwitz, 2nd order)
+        self._kp = joint_gain(kp, self.n, "kp", allowed="kp > 0 [1/s^2] (Hurwitz: e'' + kd e' + kp e = 0)")
+        self._kd = joint_gain(kd, self.n, "kd", allowed="kd > 0 [1/s] (Hurwitz: e'' + kd e' + kp e = 0)")
+
+    @classmethod
+    def from_env(cls, env, **gains):
+        return cls(env_attribute(env, "nominal_arm"), env_attribute(env, "tau_max"), **gains)
+
+    @classmethod
+    def from_config(cls, config, env):
+        """From a :class:`.computed_torque.ComputedTorqueConfig` with scalar gains (they broadcast)."""
+        return cls.from_env(env, kp=config.kp, kd=config.kd)
+
+    def _torque(self, obs, state):
+        u = obs[:, self._ddqd] - self._kd * obs[:, self._edot] - self._kp * obs[:, self._e]  # ddq_d - Kd e_dot - Kp e
+        # M_hat u + C_hat dq + G_hat (Spong et al. 2006, Sec. 8.3)
+        return self.model.torque(obs[:, self._q], obs[:, self._dq], u), None
+
+
+class ArmPIDPolicy(_ArmPolicy):
+    """Independent-joint PID on n joints (module docstring); state: the integrator z (n_envs, n) [rad s].
+    Gains left None follow the pole-placement rule at ``omega`` [rad/s]."""
+
+    state_name = "PID integrator z"
+
+    def __init__(self, arm, tau_max, dt: float, lower, upper, omega=10.0, kp=None, ki=None, kd=None,
+                 integral_limit=None, gravity_compensation: bool = False):
+        if not (isinstance(dt, (int, float, np.floating)) and 0 < float(dt) < np.inf):
+            raise ValueError(f"dt={dt!r}: the control period must be a finite number > 0 [s]")
+        self._setup(arm, tau_max)
+        n, self.dt = self.n, float(dt)
+        self.state_shape = (n,)
+        omega = joint_gain(omega, n, "omega", allowed="omega > 0 [rad/s] (pole placement)")
+        self.inertia = max_joint_inertia(arm, lower, upper)
+        rule = pole_placement_gains(self.inertia, omega)
+        given = (kp, ki, kd)
+        checks = (("kp", lambda v: v > 0, "kp > 0 [N m/rad]"), ("ki", lambda v: v > 0, "ki > 0 [N m/(rad s)]"),
+                  ("kd", lambda v: v >= 0, "kd >= 0 [N m s/rad]"))
+        self._kp, self._ki, self._kd = (r if g is None else joint_gain(g, n, name, ok, allowed)
+                                        for r, g, (name, ok, allowed) in zip(rule, given, checks, strict=True))
+        self._z_max = (self.tau_max / self._ki if integral_limit is None
+                       else joint_gain(integral_limit, n, "integral_limit", allowed="> 0 [rad s]"))
+        self._gravity = np.full(n, 1.0 if gravity_compensation else 0.0)
+
+    @classmethod
+    def from_env(cls, env, **gains):
+        task = env_attribute(env, "task")
+        return cls(env_attribute(env, "nominal_arm"), env_attribute(env, "tau_max"), env_attribute(env, "dt"),
+                   task.lower, task.upper, **gains)
+
+    @classmethod
+    def from_config(cls, config, env):
+        """From a :class:`.pid.PIDConfig` with scalar gains (they broadcast)."""
+        return cls.from_env(env, omega=config.omega, kp=config.kp, ki=config.ki, kd=config.kd,
+                            integral_limit=config.integral_limit, gravity_compensation=config.gravity_compensation)
+
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """The gains in use (after the tuning rule): kp, ki, kd, z_max, per joint."""
+        return {"kp": self._kp.copy(), "ki": self._ki.copy(), "kd": self._kd.copy(), "z_max": self._z_max.copy()}
+
+    def _torque(self, obs, z):
+        return pid_law(self, obs[:, self._e], obs[:, self._edot], obs[:, self._q], z)
