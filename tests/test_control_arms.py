@@ -9,9 +9,10 @@ import pytest
 
 import smc_gym
 from smc_gym.arms import closed_form_two_link
-from smc_gym.control.arm import ArmComputedTorquePolicy, ArmPIDPolicy, max_joint_inertia
+from smc_gym.control.arm import ArmComputedTorquePolicy, ArmPIDPolicy, ArmSuperTwistingPolicy, max_joint_inertia
 from smc_gym.control.computed_torque import ComputedTorqueConfig, ComputedTorquePolicy
 from smc_gym.control.pid import PIDConfig, PIDPolicy
+from smc_gym.control.super_twisting import SuperTwistingConfig, SuperTwistingPolicy
 
 ID = smc_gym.ARM_ENV_ID
 #: max |e_j| [rad] over the last second of a 3 s episode from the middle of the joint ranges (initial errors
@@ -21,6 +22,9 @@ CT_BOUND = {"two-link": 2e-5, "puma560": 5e-4, "ur5": 2e-4, "panda": 1.5e-3}
 #: the same for PID at its default pole-placement gains (omega = 10 rad/s, no gravity compensation):
 #: measured 1.83e-3, 7.06e-2, 1.50e-2, 6.59e-2 (the Panda's wrist saturates at 12 N m)
 PID_BOUND = {"two-link": 2.5e-3, "puma560": 0.09, "ur5": 0.02, "panda": 0.08}
+#: the same for super-twisting at the two-link config's gains (lam 10, k1 7, k2 6): measured 3.26e-7,
+#: 9.68e-7, 5.97e-7, 2.32e-6
+ST_BOUND = {"two-link": 5e-7, "puma560": 1.25e-6, "ur5": 8e-7, "panda": 3e-6}
 
 
 def _episode(env, policy):
@@ -64,6 +68,15 @@ def test_pid_tracks_every_arm(arm):
     assert errors[-1000:].max() < PID_BOUND[arm] < errors[:100].max()
 
 
+@pytest.mark.parametrize("arm", list(ST_BOUND))
+def test_super_twisting_tracks_every_arm(arm):
+    env = gym.make(ID, arm=arm, horizon=3.0)
+    policy = ArmSuperTwistingPolicy.from_config(SuperTwistingConfig(), env)
+    errors, failed = _episode(env, policy)
+    assert not failed
+    assert errors[-1000:].max() < ST_BOUND[arm] and errors[:100].max() > 0.03
+
+
 def test_on_the_two_link_arm_they_equal_the_two_link_controllers():
     """The same laws: the n-joint classes on ArmTracking(two-link) (the kernel's dynamics) give the two-link
     policies' torques (the closed form) at the same observations (the layouts agree for n = 2)."""
@@ -81,6 +94,12 @@ def test_on_the_two_link_arm_they_equal_the_two_link_controllers():
     ref = PIDPolicy(PIDConfig(kp=300.0, ki=(1000.0, 500.0), kd=30.0, gravity_compensation=True), two_link,
                     (1000.0, 1000.0), 1e-3)
     z = rng.uniform(-1, 1, (16, 2))
+    for a, b in zip(ours._torque(obs, z), ref._torque(obs, z), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-10)
+    ours = ArmSuperTwistingPolicy(env.nominal_arm, 1000.0, 1e-3, lam=[10.0, 5.0], k1=9.0, k2=[6.0, 8.0], L=3.0)
+    ref = SuperTwistingPolicy(SuperTwistingConfig.from_dict(
+        {"surface": {"kind": "linear", "c1": [10.0, 5.0]}, "k1": 9.0, "k2": [6.0, 8.0], "L": 3.0}),
+        two_link, (1000.0, 1000.0), 1e-3)
     for a, b in zip(ours._torque(obs, z), ref._torque(obs, z), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-10)
 
@@ -107,6 +126,8 @@ def test_the_pid_rule_takes_the_largest_sampled_inertia_and_configs_broadcast():
     (lambda e: ArmComputedTorquePolicy.from_env(e, kp=[1.0, 2.0]), r"kp=\[1.0, 2.0\]: expected a number or 7"),
     (lambda e: ArmComputedTorquePolicy.from_env(e, kd=-1.0), r"kd=-1.0: allowed finite values kd > 0"),
     (lambda e: ArmPIDPolicy.from_env(e, ki=0.0), r"ki=0.0: allowed finite values ki > 0"),
+    (lambda e: ArmSuperTwistingPolicy.from_env(e, k2=2.0), r"k2=2.0: allowed finite values k2 > L = \[3.0,"),
+    (lambda e: ArmSuperTwistingPolicy.from_env(e, k1=5.0), r"k1=5.0: allowed finite values k1 >= sqrt\(4 L"),
 ])
 def test_bad_gains_are_one_line_value_errors(make, match):
     with pytest.raises(ValueError, match=match):

@@ -4,10 +4,14 @@ The same laws as :mod:`.computed_torque` and :mod:`.pid`, on n joints:
 
     computed torque   tau = M_hat(q) (ddq_d - Kd e_dot - Kp e) + C_hat(q, dq) dq + G_hat(q)
     PID               tau_i = -(Kp_i e_i + Ki_i z_i + Kd_i e_dot_i) [+ G_hat_i(q)],  z_i = integral of e_i dt
+    super-twisting    tau = M_hat(q) (ddq_d - lam e_dot + v) + C_hat dq + G_hat,  s = e_dot + lam e,
+                      v = -k1 |s|^(1/2) sign(s) + z,  z_dot = -k2 sign(s)   (Levant 1993)
 
 with the nominal model of the env's ``nominal_arm`` (a :class:`~smc_gym.arms.SerialArm`: M_hat u + C_hat dq
 + G_hat is its RNEA, through :class:`.model.NominalModel`), the PID law and anti-windup of
-:func:`.pid.pid_law` (one function for both), and its pole-placement rule :func:`.pid.pole_placement_gains`
+:func:`.pid.pid_law` and the super-twisting law of :func:`.super_twisting.super_twisting_law` (one function
+each for the two-link and the n-joint policies; Levant's (1998) gain condition checked per joint with
+:func:`.super_twisting.levant_k1_min`), and the PID's pole-placement rule :func:`.pid.pole_placement_gains`
 with J_i = the largest M_ii(q) over :data:`INERTIA_SAMPLES` seeded configurations inside the joint limits
 (the two-link rule takes the closed-form maximum; Routh-Hurwitz leaves margin for a true inertia up to 9 J).
 
@@ -25,8 +29,9 @@ from .base import TorquePolicy
 from .env_access import env_attribute
 from .model import NominalModel
 from .pid import pid_law, pole_placement_gains
+from .super_twisting import levant_k1_min, super_twisting_law
 
-__all__ = ["ArmComputedTorquePolicy", "ArmPIDPolicy", "joint_gain", "max_joint_inertia"]
+__all__ = ["ArmComputedTorquePolicy", "ArmPIDPolicy", "ArmSuperTwistingPolicy", "joint_gain", "max_joint_inertia"]
 
 INERTIA_SAMPLES = 512  #: configurations sampled for the PID rule's J_i = max M_ii(q)
 
@@ -134,3 +139,39 @@ class ArmPIDPolicy(_ArmPolicy):
 
     def _torque(self, obs, z):
         return pid_law(self, obs[:, self._e], obs[:, self._edot], obs[:, self._q], z)
+
+
+class ArmSuperTwistingPolicy(_ArmPolicy):
+    """Super-twisting SMC on n joints (module docstring); state: the integral term z (n_envs, n) [rad/s^2].
+    ``lam`` [1/s], ``k1`` [rad^(1/2)/s^(3/2)], ``k2`` [rad/s^3] and the design bound ``L`` [rad/s^3] on
+    |d/dt (M^-1 tau_d)| per joint; the defaults are the two-link config's (10, 7, 6, 3)."""
+
+    state_name = "super-twisting z"
+
+    def __init__(self, arm, tau_max, dt: float, lam=10.0, k1=7.0, k2=6.0, L=3.0):
+        if not (isinstance(dt, (int, float, np.floating)) and 0 < float(dt) < np.inf):
+            raise ValueError(f"dt={dt!r}: the control period must be a finite number > 0 [s]")
+        self._setup(arm, tau_max)
+        n, self.dt = self.n, float(dt)
+        self.state_shape = (n,)
+        self._lam = joint_gain(lam, n, "lam", allowed="lam > 0 [1/s]")
+        L = joint_gain(L, n, "L", allowed="L > 0 [rad/s^3]")
+        self._k2 = joint_gain(k2, n, "k2", lambda v: v > L, f"k2 > L = {L.tolist()} (Levant 1998)")
+        k1_min = levant_k1_min(self._k2, L)
+        self._k1 = joint_gain(k1, n, "k1", lambda v: v >= k1_min,
+                              f"k1 >= sqrt(4 L (k2 + L) / (k2 - L)) = {np.round(k1_min, 6).tolist()} (Levant 1998)")
+
+    @classmethod
+    def from_env(cls, env, **gains):
+        return cls(env_attribute(env, "nominal_arm"), env_attribute(env, "tau_max"), env_attribute(env, "dt"),
+                   **gains)
+
+    @classmethod
+    def from_config(cls, config, env):
+        """From a :class:`.super_twisting.SuperTwistingConfig` with scalar gains (they broadcast)."""
+        return cls.from_env(env, lam=config.surface.c1, k1=config.k1, k2=config.k2, L=config.L)
+
+    def _torque(self, obs, z):
+        e, e_dot = obs[:, self._e], obs[:, self._edot]
+        s = e_dot + self._lam * e  # linear surface (Eq. 54)
+        return super_twisting_law(self, s, self._lam * e_dot, obs[:, self._ddqd], obs[:, self._q], obs[:, self._dq], z)

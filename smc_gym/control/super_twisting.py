@@ -46,7 +46,7 @@ from .family import FamilyConfig
 from .model import NominalModel
 from .surfaces import LinearSurface
 
-__all__ = ["SuperTwistingConfig", "SuperTwistingPolicy", "levant_k1_min"]
+__all__ = ["SuperTwistingConfig", "SuperTwistingPolicy", "levant_k1_min", "super_twisting_law"]
 
 _W = "super_twisting"
 
@@ -118,8 +118,15 @@ class SuperTwistingPolicy(ConfiguredPolicy):
 
     def _torque(self, obs, z):
         s, terms = self.surface(obs[:, OBS_E], obs[:, OBS_EDOT])  # s = e_dot + lam e, terms = lam e_dot (Eq. 54)
-        sgn = np.sign(s)
-        v = -self._k1 * np.sqrt(np.abs(s)) * sgn + z  # Levant (1993): -k1 |s|^(1/2) sign(s) + z
-        u = obs[:, OBS_DDQD] - terms + v  # equivalent control: s_dot = v with the exact model
-        tau = self.model.torque(obs[:, OBS_Q], obs[:, OBS_DQ], u)  # M_hat u + C_hat dq + G_hat
-        return tau, z - self.dt * self._k2 * sgn  # z_dot = -k2 sign(s), forward Euler
+        return super_twisting_law(self, s, terms, obs[:, OBS_DDQD], obs[:, OBS_Q], obs[:, OBS_DQ], z)
+
+
+def super_twisting_law(st, s, terms, ddq_d, q, dq, z):
+    """(tau [N m], z_next) of the super-twisting law (module docstring) for any number of joints, from the
+    surface s and its derivative terms lam e_dot; ``st`` has the per-joint arrays _k1, _k2, the period dt and
+    the nominal ``model``."""
+    sgn = np.sign(s)
+    v = -st._k1 * np.sqrt(np.abs(s)) * sgn + z  # Levant (1993): -k1 |s|^(1/2) sign(s) + z
+    u = ddq_d - terms + v  # equivalent control: s_dot = v with the exact model
+    tau = st.model.torque(q, dq, u)  # M_hat u + C_hat dq + G_hat
+    return tau, z - st.dt * st._k2 * sgn  # z_dot = -k2 sign(s), forward Euler
