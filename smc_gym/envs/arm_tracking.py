@@ -19,8 +19,9 @@ tau_d      disturbance tau_d,j(t) = v (b_j + A_j sin(2 pi f_j t)) [N m], the pap
 tau_f      friction tau_f,j = b_j dq_j + f_j tanh(dq_j / v_eps) [N m] (TwoLinkTracking's, per joint)
 =========  ==========================================================================
 
-The single env is the vector env's step with one row (the same compiled kernel), so row i of the vector
-env equals a single env seeded ``seed + i`` exactly.
+The step is one compiled call, :func:`smc_gym.arms.kernel.step_rows` (with the arms' algorithms, so that
+numba's cache sees their edits); the single env is that step with one row, so row i of the vector env
+equals a single env seeded ``seed + i`` exactly.
 """
 from __future__ import annotations
 
@@ -36,11 +37,10 @@ from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba.extending import register_jitable
 
 from ..arms import kernel as K
+from ..arms.kernel import ADVANCED, BAD_ACTION, BAD_STATE, SPEED
 from ..arms.arm import ARMS, SerialArm
-from ..dynamics import kernel
 from .two_link_tracking import NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, check_action_dtype, closed_error
 from .vector import _count, _time_limit
 
@@ -52,7 +52,6 @@ NOISE_BLOCK = 100  #: steps of measurement noise drawn at once per row, (NOISE_B
 MAX_DELAY = 1000  #: [steps] longest actuator delay
 SCALE_RANGE = (0.0, 1e3)  #: [-] disturbance_scale, noise_scale, friction_scale
 PLANT_SCALE_RANGE = (1e-3, 1e3)  #: [-] plant_scale s
-ADVANCED, BAD_ACTION, BAD_STATE, SPEED, SKIPPED = 0, 1, 2, 3, 4  #: row status codes of a step
 FAILURE_NAMES = {BAD_ACTION: NON_FINITE_ACTION, BAD_STATE: NON_FINITE_STATE, SPEED: SPEED_LIMIT}
 STEP_KEYS = ("tracking_error", "q", "dq", "torque", "disturbance", "saturated", "failure", "t")
 RESET_OPTIONS = ("q0", "dq0", "plant_scale", "disturbance_scale", "noise_scale", "friction_scale", "delay_steps")
@@ -253,168 +252,6 @@ def parse_options(options: dict | None, task: ArmTask, N: int, vector: bool) -> 
     return out
 
 
-# --- the compiled step --------------------------------------------------------------------------------
-
-@register_jitable
-def _observe(obs, i, q, dq, ref, t, noise, noise_row, sigma):
-    """Row i of the observation at time t from the true q, dq (the layout of :func:`obs_slices`), with
-    noise block row ``noise_row`` of row i scaled by row i's sigmas (``noise`` None: off)."""
-    n = q.shape[0]
-    for j in range(n):
-        qm, dqm = q[j], dq[j]
-        if noise is not None:
-            qm += noise[i, noise_row, j] * sigma[i, j]
-            dqm += noise[i, noise_row, n + j] * sigma[i, n + j]
-        c, A, w = ref[0, j], ref[1, j], ref[2, j]
-        x = w * t + ref[3, j]
-        s, co = math.sin(x), math.cos(x)
-        qd, dqd = c + A * s, A * w * co
-        obs[i, j], obs[i, n + j] = qm, dqm
-        obs[i, 2 * n + j], obs[i, 3 * n + j], obs[i, 4 * n + j] = qd, dqd, -A * w * w * s
-        obs[i, 5 * n + j], obs[i, 6 * n + j] = qm - qd, dqm - dqd
-
-
-@kernel
-def _observe_rows(q, dq, ref, k, dt, noise, noise_row, sigma, rows, obs):  # pragma: no cover - compiled
-    """The observations of ``rows`` at their step k."""
-    for i in range(q.shape[0]):
-        if rows[i]:
-            _observe(obs, i, q[i], dq[i], ref, k[i] * dt, noise, noise_row[i], sigma)
-
-
-@register_jitable
-def _stage_torque(tau, dgain, dist, fric, i, inv_v, inv_s, t, v, out):
-    """out = (tau + tau_d(t) - tau_f(v)) / s for row i (``dist`` (3, n) shared, ``fric`` (N, 2, n) per row;
-    None: off)."""
-    for j in range(tau.shape[0]):
-        x = tau[j]
-        if dist is not None:
-            x += dgain * (dist[0, j] + dist[1, j] * math.sin(2.0 * math.pi * dist[2, j] * t))
-        if fric is not None:
-            x -= fric[i, 0, j] * v[j] + fric[i, 1, j] * math.tanh(v[j] * inv_v)
-        out[j] = x * inv_s
-
-
-@register_jitable
-def _command(a, i, tau_max, commands, delay, k, tau):
-    """Row i's applied torque into ``tau`` (clip(a) tau_max through the delay ring ``commands`` (L, N, n),
-    zero before the delay; zero for a non-finite action); returns (status, saturated)."""
-    n = tau.shape[0]
-    for j in range(n):
-        tau[j] = 0.0
-    for j in range(n):
-        if not math.isfinite(a[i, j]):
-            return BAD_ACTION, False
-    sat = False
-    for j in range(n):
-        x = a[i, j]
-        sat = sat or not (-1.0 < x < 1.0)
-        tau[j] = min(max(x, -1.0), 1.0) * tau_max[j]
-    L = commands.shape[0]
-    if L > 1:
-        old = k - delay
-        for j in range(n):
-            commands[k % L, i, j] = tau[j]
-            tau[j] = commands[old % L, i, j] if old >= 0 else 0.0
-    return ADVANCED, sat
-
-
-@register_jitable
-def _rk4_row(model, g, dt, qi, vi, tau, t0, dg, dist, fric, i, inv_v, inv_s, ws, scratch, q_out, dq_out,
-             speed_limit):
-    """One classical RK4 step of row i (kernel.rk4_rows' scheme, the stage torques of :func:`_stage_torque`)
-    into q_out, dq_out; returns ADVANCED, BAD_STATE or SPEED."""
-    n = qi.shape[0]
-    M, bias, zero, k1, k2, k3, k4, qs, v2, v3, v4, ts = scratch
-    half = 0.5 * dt
-    _stage_torque(tau, dg, dist, fric, i, inv_v, inv_s, t0, vi, ts)
-    K._forward(model, g, qi, vi, ts, ws, M, bias, zero, k1)
-    for j in range(n):
-        qs[j] = qi[j] + half * vi[j]
-        v2[j] = vi[j] + half * k1[j]
-    _stage_torque(tau, dg, dist, fric, i, inv_v, inv_s, t0 + half, v2, ts)
-    K._forward(model, g, qs, v2, ts, ws, M, bias, zero, k2)
-    for j in range(n):
-        qs[j] = qi[j] + half * v2[j]
-        v3[j] = vi[j] + half * k2[j]
-    _stage_torque(tau, dg, dist, fric, i, inv_v, inv_s, t0 + half, v3, ts)
-    K._forward(model, g, qs, v3, ts, ws, M, bias, zero, k3)
-    for j in range(n):
-        qs[j] = qi[j] + dt * v3[j]
-        v4[j] = vi[j] + dt * k3[j]
-    _stage_torque(tau, dg, dist, fric, i, inv_v, inv_s, t0 + dt, v4, ts)
-    K._forward(model, g, qs, v4, ts, ws, M, bias, zero, k4)
-    sixth = dt / 6.0
-    st = ADVANCED
-    for j in range(n):
-        q_out[j] = qi[j] + sixth * (vi[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j])
-        dq_out[j] = vi[j] + sixth * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        if not (math.isfinite(q_out[j]) and math.isfinite(dq_out[j])):
-            return BAD_STATE
-        if abs(dq_out[j]) > speed_limit:
-            st = SPEED
-    return st
-
-
-@register_jitable
-def _info_row(info, i, q, dq, tau, ref, dist, dgain, t):
-    """Row i's info (5, n) at time t: e, q, dq, tau, tau_d."""
-    for j in range(q.shape[0]):
-        info[i, 0, j] = q[j] - (ref[0, j] + ref[1, j] * math.sin(ref[2, j] * t + ref[3, j]))
-        info[i, 1, j], info[i, 2, j], info[i, 3, j] = q[j], dq[j], tau[j]
-        info[i, 4, j] = 0.0 if dist is None else dgain * (
-            dist[0, j] + dist[1, j] * math.sin(2.0 * math.pi * dist[2, j] * t))
-
-
-@register_jitable
-def _reward(a, i, q, obs, n, w_e, w_u):
-    """-(w_e ||e||^2 + w_u ||clip(a)||^2), e the true error (q_d from the new observation)."""
-    r = 0.0
-    for j in range(n):
-        x = min(max(a[i, j], -1.0), 1.0)
-        e = q[j] - obs[i, 2 * n + j]
-        r -= w_e * e * e + w_u * x * x
-    return r
-
-
-@kernel
-def _step_rows(model, g, dt, q, dq, a, tau_max, commands, delay, k, skip, ref, dist, dgain, fric, inv_v, inv_s,
-               noise, noise_row, sigma, speed_limit, max_steps, limit, w_e, w_u, fail_per_step, obs_old,
-               q_out, dq_out, obs, info, reward, status, saturated, truncated):  # pragma: no cover - compiled
-    """One control period of every row (module docstring): action check and clipping, the delay ring
-    ``commands`` (L, N, n) (L = 1: no delay), RK4 with tau_d at the stage times and tau_f at the stage
-    rates divided by row i's plant scale (``inv_s``), failure checks, observation, reward and info rows
-    (N, 5, n): e, q, dq, tau, tau_d at the step's end. Truncation as a single env under TimeLimit(``limit``);
-    rows in ``skip`` (autoreset) are left for the caller."""
-    N, n = q.shape
-    ws = K._workspace(n, q.dtype)
-    scratch = (np.zeros((n, n)), np.empty(n), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-               np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
-    tau = np.empty(n)
-    for i in range(N):
-        sat = False
-        if skip[i]:
-            st = SKIPPED
-            tau[:] = 0.0
-        else:
-            st, sat = _command(a, i, tau_max, commands, delay[i], k[i], tau)
-        if st == ADVANCED:
-            st = _rk4_row(model, g, dt, q[i], dq[i], tau, k[i] * dt, dgain[i], dist, fric, i, inv_v, inv_s[i], ws,
-                          scratch, q_out[i], dq_out[i], speed_limit)
-        status[i], saturated[i] = st, sat
-        if st == ADVANCED or st == SPEED:
-            kk = k[i] + 1
-            _observe(obs, i, q_out[i], dq_out[i], ref, kk * dt, noise, noise_row[i], sigma)
-            r = _reward(a, i, q_out[i], obs, n, w_e, w_u) if st == ADVANCED else -fail_per_step * (max_steps - kk + 1)
-        else:  # skipped, or failed without advancing: the state and the observation stay
-            kk = k[i]
-            q_out[i], dq_out[i], obs[i] = q[i], dq[i], obs_old[i]
-            r = 0.0 if st == SKIPPED else -fail_per_step * (max_steps - kk + 1)
-        _info_row(info, i, q_out[i], dq_out[i], tau, ref, dist, dgain[i], kk * dt)
-        reward[i] = r
-        truncated[i] = (st == ADVANCED and kk >= max_steps) or (st != SKIPPED and k[i] + 1 >= limit)
-
-
 # --- the rows: what the single and the vector env share ------------------------------------------------
 
 class _Rows:
@@ -482,7 +319,7 @@ class _Rows:
             if self.noise is not None:
                 self.noise[i] = rng.standard_normal((NOISE_BLOCK, 2 * task.n))
         self.commands[:, rows] = 0.0
-        _observe_rows(self.q, self.dq, task.ref, self.k, task.dt, self.noise, self.noise_rows(0), self.sigma,
+        K.observe_rows(self.q, self.dq, task.ref, self.k, task.dt, self.noise, self.noise_rows(0), self.sigma,
                       rows, self.obs)
 
     def reset_info(self, i: int) -> dict:
@@ -500,7 +337,7 @@ class _Rows:
         info = np.empty((N, 5, n))
         reward, status = np.empty(N), np.empty(N, np.int8)
         saturated, truncated = np.empty(N, bool), np.empty(N, bool)
-        _step_rows(self.model, self.g, task.dt, self.q, self.dq, a, task.tau_limit, self.commands, self.delay,
+        K.step_rows(self.model, self.g, task.dt, self.q, self.dq, a, task.tau_limit, self.commands, self.delay,
                    self.k, skip, task.ref, task.dist, self.dgain, self.fric, task.inv_v, self.inv_s,
                    self.noise, self.noise_rows(1), self.sigma, task.max_joint_speed, task.max_steps, self.limit,
                    task.error_weight, task.torque_weight, task.fail_per_step, self.obs,
