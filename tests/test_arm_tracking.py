@@ -350,3 +350,41 @@ def test_two_link_tracking_is_still_registered_unchanged():
     spec = gym.spec(smc_gym.ENV_ID)
     assert spec.entry_point == "smc_gym.envs.two_link_tracking:TwoLinkTrackingEnv"
     assert gym.spec(ID).entry_point == "smc_gym.envs.arm_tracking:ArmTrackingEnv"
+
+
+@pytest.mark.parametrize("arm", ARM_NAMES)
+def test_spec_and_json_round_trips_make_matching_envs(arm):
+    from gymnasium.envs.registration import EnvSpec
+    from gymnasium.utils.env_match import check_environments_match
+
+    kw = {"arm": arm, "horizon": 0.05, "disturbance": {"bias": 1e-3, "amplitude": 2e-3}}
+    env = gym.make(ID, **kw)
+    for spec in (env.spec, EnvSpec.from_json(env.spec.to_json()), pickle.loads(pickle.dumps(env.spec))):
+        assert spec.kwargs == kw
+        check_environments_match(env, gym.make(spec), num_steps=40, seed=3, skip_render=True)
+
+
+@pytest.mark.parametrize("arm", ARM_NAMES)
+def test_standard_single_and_vector_wrappers(arm):
+    from gymnasium.wrappers import vector as vw
+
+    n = ARMS[arm].chain().dof
+    env = gym.wrappers.RecordEpisodeStatistics(gym.make(ID, arm=arm, horizon=0.01))
+    env.reset(seed=0)
+    for _ in range(10):
+        *_, trunc, info = env.step(np.zeros(n, np.float32))
+    assert trunc and info["episode"]["l"] == 10 and info["episode"]["r"] < 0
+    for wrap in (gym.wrappers.ClipAction, gym.wrappers.NormalizeObservation, gym.wrappers.NormalizeReward,
+                 lambda e: gym.wrappers.RescaleAction(e, -2.0, 2.0), gym.wrappers.FlattenObservation,
+                 lambda e: gym.wrappers.FrameStackObservation(e, 3),
+                 lambda e: gym.wrappers.DtypeObservation(e, np.float32)):
+        e = wrap(gym.make(ID, arm=arm, horizon=0.01))
+        e.reset(seed=0)
+        obs, r, *_ = e.step(np.zeros(n, np.float32))
+        assert e.observation_space.contains(obs) and np.isfinite(r)
+    for wrap in (vw.ClipAction, vw.NormalizeObservation, vw.NormalizeReward,
+                 lambda e: vw.RescaleAction(e, -2.0, 2.0), vw.FlattenObservation, vw.RecordEpisodeStatistics):
+        e = wrap(_vec(3, arm=arm, horizon=0.01))
+        e.reset(seed=0)
+        obs, r, *_ = e.step(np.zeros((3, n), np.float32))
+        assert obs.shape == (3, 7 * n) and np.isfinite(r).all()
