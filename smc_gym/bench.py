@@ -32,7 +32,8 @@ Rows (docs/design.md section 6; the targets are those of issues 2, 3 and 11):
   PPO on CartPole-v1 with the same n_envs and n_steps, without a target;
 - memory: peak RSS [MB] (largest process) of the default leaderboard run and of the tuning row's
   study, each run once in a child process (issue 23; the 1,000-trial study is too slow for the bench).
-- the n-DOF arms' rows of smc_gym.arms.bench (ArmTracking-v0 Panda single and N = 1,024 vector env / Pusher-v5, targets 2 and 15).
+- the n-DOF arms' rows of smc_gym.arms.bench (ArmTracking-v0 Panda, single and N = 1,024 vector env /
+  Pusher-v5, targets 2 and 15).
 
 Each measurement alternates ours and the reference ``--repeats`` times and keeps the best of each,
 which makes the ratio robust to other load on the machine. Absolute numbers are printed for scale

@@ -9,10 +9,13 @@ import pytest
 
 import smc_gym
 from smc_gym.arms import closed_form_two_link
-from smc_gym.control.arm import ArmComputedTorquePolicy, ArmPIDPolicy, ArmSuperTwistingPolicy, max_joint_inertia
+from smc_gym.control import load_controller_config
+from smc_gym.control.arm import (ArmComputedTorquePolicy, ArmPIDPolicy, ArmSMCPolicy, ArmSuperTwistingPolicy,
+                                 max_joint_inertia)
 from smc_gym.control.computed_torque import ComputedTorqueConfig, ComputedTorquePolicy
 from smc_gym.control.pid import PIDConfig, PIDPolicy
 from smc_gym.control.super_twisting import SuperTwistingConfig, SuperTwistingPolicy
+from smc_gym.policies import SMCPolicy
 
 ID = smc_gym.ARM_ENV_ID
 #: max |e_j| [rad] over the last second of a 3 s episode from the middle of the joint ranges (initial errors
@@ -25,6 +28,10 @@ PID_BOUND = {"two-link": 2.5e-3, "puma560": 0.09, "ur5": 0.02, "panda": 0.08}
 #: the same for super-twisting at the two-link config's gains (lam 10, k1 7, k2 6): measured 3.26e-7,
 #: 9.68e-7, 5.97e-7, 2.32e-6
 ST_BOUND = {"two-link": 5e-7, "puma560": 1.25e-6, "ur5": 8e-7, "panda": 3e-6}
+#: the same for the proposed controller (configs/controllers/proposed.yaml): measured 5.42e-8, 1.74e-5,
+#: 2.80e-6, 1.71e-4
+PROPOSED_BOUND = {"two-link": 1e-7, "puma560": 2.5e-5, "ur5": 4e-6, "panda": 2.5e-4}
+SMC_NAMES = ("proposed", "controller2", "controller3", "controller4")
 
 
 def _episode(env, policy):
@@ -147,3 +154,33 @@ def test_vector_env_batch_matches_single_rows():
             np.testing.assert_array_equal(s_i[0], new_state[i])
         obs, *_ = venv.step(action)
         state = new_state
+
+
+@pytest.mark.parametrize("arm", list(PROPOSED_BOUND))
+def test_the_proposed_smc_tracks_every_arm(arm):
+    env = gym.make(ID, arm=arm, horizon=3.0)
+    policy = ArmSMCPolicy.from_env(load_controller_config("proposed"), env)
+    errors, failed = _episode(env, policy)
+    assert not failed and policy.state_shape == (3, env.unwrapped.dof)
+    assert errors[-1000:].max() < PROPOSED_BOUND[arm] and errors[:100].max() > 0.03
+
+
+@pytest.mark.parametrize("name", SMC_NAMES)
+def test_the_sliding_mode_controllers_on_the_two_link_arm_equal_the_two_link_policies(name):
+    env = gym.make(ID, arm="two-link").unwrapped
+    config = load_controller_config(name)
+    ours = ArmSMCPolicy.from_env(config, env)
+    ref = SMCPolicy(config, closed_form_two_link().arm, (1000.0, 1000.0), 1e-3)
+    rng = np.random.default_rng(1)
+    obs = rng.uniform(-1, 1, (16, 14))
+    obs[:, 10:12] = obs[:, 0:2] - obs[:, 4:6]
+    obs[:, 12:14] = obs[:, 2:4] - obs[:, 6:8]
+    v_hat = rng.uniform(0, 1, (16, 3, 2))
+    for a, b in zip(ours._torque(obs, v_hat), ref._torque(obs, v_hat), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-10)
+
+
+def test_a_sliding_mode_config_with_two_joint_gains_is_refused_on_an_n_joint_arm():
+    config = load_controller_config("proposed").with_overrides(k1=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"per-joint values for 2 joints; an arm of 7 joints takes scalar gains"):
+        ArmSMCPolicy.from_env(config, gym.make(ID, arm="panda"))

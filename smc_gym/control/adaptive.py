@@ -73,7 +73,7 @@ class AdaptiveLaw:
     @staticmethod
     def regressor(abs_s: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """(|s|, |s| |q|, |s| |dq|^2) stacked as (..., 3, 2): the driving terms of Eq. (19)."""
-        g = np.empty((*np.shape(abs_s)[:-1], 3, 2))
+        g = np.empty((*np.shape(abs_s)[:-1], 3, np.shape(abs_s)[-1]))  # (..., 3, joints)
         g[..., 0, :] = abs_s
         g[..., 1, :] = abs_s * np.abs(q)
         g[..., 2, :] = abs_s * (dq * dq)

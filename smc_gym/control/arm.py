@@ -6,6 +6,9 @@ The same laws as :mod:`.computed_torque` and :mod:`.pid`, on n joints:
     PID               tau_i = -(Kp_i e_i + Ki_i z_i + Kd_i e_dot_i) [+ G_hat_i(q)],  z_i = integral of e_i dt
     super-twisting    tau = M_hat(q) (ddq_d - lam e_dot + v) + C_hat dq + G_hat,  s = e_dot + lam e,
                       v = -k1 |s|^(1/2) sign(s) + z,  z_dot = -k2 sign(s)   (Levant 1993)
+    sliding mode      the proposed controller and controllers 2-4 (Eq. 20, 53, 55, 57): the two-link
+                      :class:`.controller.SlidingModeController` itself, its parts widened to n joints
+                      (:func:`widen`; scalar gains only), v_hat (n_envs, 3, n)
 
 with the nominal model of the env's ``nominal_arm`` (a :class:`~smc_gym.arms.SerialArm`: M_hat u + C_hat dq
 + G_hat is its RNEA, through :class:`.model.NominalModel`), the PID law and anti-windup of
@@ -23,15 +26,20 @@ of :func:`smc_gym.envs.arm_tracking.obs_slices`.
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
+
 import numpy as np
 
 from .base import TorquePolicy
+from .controller import SlidingModeController
 from .env_access import env_attribute
 from .model import NominalModel
 from .pid import pid_law, pole_placement_gains
 from .super_twisting import levant_k1_min, super_twisting_law
 
-__all__ = ["ArmComputedTorquePolicy", "ArmPIDPolicy", "ArmSuperTwistingPolicy", "joint_gain", "max_joint_inertia"]
+__all__ = ["ArmComputedTorquePolicy", "ArmPIDPolicy", "ArmSMCPolicy", "ArmSuperTwistingPolicy", "joint_gain",
+           "max_joint_inertia", "widen"]
 
 INERTIA_SAMPLES = 512  #: configurations sampled for the PID rule's J_i = max M_ii(q)
 
@@ -175,3 +183,48 @@ class ArmSuperTwistingPolicy(_ArmPolicy):
         e, e_dot = obs[:, self._e], obs[:, self._edot]
         s = e_dot + self._lam * e  # linear surface (Eq. 54)
         return super_twisting_law(self, s, self._lam * e_dot, obs[:, self._ddqd], obs[:, self._q], obs[:, self._dq], z)
+
+
+def widen(part, n: int):
+    """A copy of a two-link controller part (a surface, reaching law, adaptive law or the
+    SlidingModeController holding them) whose per-joint arrays (last axis of 2) hold n joints: each array
+    must be equal along that axis (scalar gains), else a ValueError naming the attribute; nested parts are
+    widened the same way (the config record is kept as given)."""
+    out = copy.copy(part)
+    for name, value in vars(part).items():
+        if name == "config":
+            continue
+        if isinstance(value, np.ndarray) and value.shape[-1:] == (2,):
+            if not np.all(value == value[..., :1]):
+                raise ValueError(f"{type(part).__name__}.{name}={value.tolist()}: per-joint values for 2 joints; "
+                                 f"an arm of {n} joints takes scalar gains")
+            new = np.repeat(value[..., :1], n, axis=-1)
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            new = widen(value, n)
+        else:
+            continue
+        object.__setattr__(out, name, new)
+    return out
+
+
+class ArmSMCPolicy(_ArmPolicy):
+    """A sliding-mode controller config (``proposed``, ``controller2``..``controller4``, any
+    :class:`.controller.ControllerConfig` with scalar gains) on n joints; state: the adaptive estimates
+    v_hat (n_envs, 3, n), v_hat[:, k, j] = v_(k+1) of joint j+1 (Eq. 19)."""
+
+    state_name = "v_hat"
+
+    def __init__(self, config, arm, tau_max, dt: float):
+        self._setup(arm, tau_max)
+        self.state_shape = (3, self.n)
+        self.controller = widen(SlidingModeController(config, arm, dt), self.n)
+        self.configs = (config,)
+
+    @classmethod
+    def from_env(cls, config, env):
+        return cls(config, env_attribute(env, "nominal_arm"), env_attribute(env, "tau_max"), env_attribute(env, "dt"))
+
+    def _torque(self, obs, v_hat):
+        tau, v_next, _ = self.controller.step(obs[:, self._q], obs[:, self._dq], obs[:, self._ddqd], obs[:, self._e],
+                                              obs[:, self._edot], v_hat)  # Eq. (20) / (53) / (55) / (57)
+        return tau, v_next
