@@ -1,7 +1,8 @@
 """smc-gym: two-link robot-arm trajectory tracking for sliding-mode control and RL.
 
 Importing the package registers ``TwoLinkTracking-v0`` (single env and native vector env) with
-Gymnasium: ``gym.make("TwoLinkTracking-v0")`` or ``gym.make("smc_gym:TwoLinkTracking-v0")``.
+Gymnasium: ``gym.make("TwoLinkTracking-v0")`` or ``gym.make("smc_gym:TwoLinkTracking-v0")``, and
+``ArmTracking-v0`` (the n-DOF arms of smc_gym.arms: ``gym.make("ArmTracking-v0", arm="panda")``).
 """
 from gymnasium.envs.registration import register, registry
 
@@ -53,4 +54,4 @@ def __getattr__(name):
     raise AttributeError(f"module 'smc_gym' has no attribute {name!r}")
 
 
-__all__ = ["ENV_ID", "TrainingWrapper", "__version__", "make_policy", "policy_names"]
+__all__ = ["ARM_ENV_ID", "ENV_ID", "TrainingWrapper", "__version__", "make_policy", "policy_names"]

@@ -38,13 +38,13 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .. import ARM_ENV_ID
 from ..arms import kernel as K
 from ..arms.kernel import ADVANCED, BAD_ACTION, BAD_STATE, SPEED
 from ..arms.arm import ARMS, SerialArm
 from .two_link_tracking import NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, check_action_dtype, closed_error
 from .vector import _count, _time_limit
 
-ARM_ENV_ID = "ArmTracking-v0"
 #: [N m] the torque limit of a joint whose URDF gives none (effort 0: two-link, puma560): the two-link
 #: scenarios' tau_max
 UNKNOWN_EFFORT = 1000.0
