@@ -1,7 +1,8 @@
 """smc-gym: two-link robot-arm trajectory tracking for sliding-mode control and RL.
 
 Importing the package registers ``TwoLinkTracking-v0`` (single env and native vector env) with
-Gymnasium: ``gym.make("TwoLinkTracking-v0")`` or ``gym.make("smc_gym:TwoLinkTracking-v0")``.
+Gymnasium: ``gym.make("TwoLinkTracking-v0")`` or ``gym.make("smc_gym:TwoLinkTracking-v0")``, and
+``ArmTracking-v0`` (the n-DOF arms of smc_gym.arms: ``gym.make("ArmTracking-v0", arm="panda")``).
 """
 from gymnasium.envs.registration import register, registry
 
@@ -16,6 +17,15 @@ if ENV_ID not in registry:
         vector_entry_point="smc_gym.envs.vector:TwoLinkTrackingVectorEnv",
         # no max_episode_steps (no fixed TimeLimit): the env truncates at its scenario's own horizon, so a
         # 20 s scenario runs 20 s; gym.make(..., max_episode_steps=n) only shortens (as for any Gymnasium env)
+    )
+
+ARM_ENV_ID = "ArmTracking-v0"  #: the n-DOF arms of smc_gym.arms (smc_gym.envs.arm_tracking)
+
+if ARM_ENV_ID not in registry:
+    register(
+        id=ARM_ENV_ID,
+        entry_point="smc_gym.envs.arm_tracking:ArmTrackingEnv",
+        vector_entry_point="smc_gym.envs.arm_tracking:ArmTrackingVectorEnv",
     )
 
 
@@ -44,4 +54,4 @@ def __getattr__(name):
     raise AttributeError(f"module 'smc_gym' has no attribute {name!r}")
 
 
-__all__ = ["ENV_ID", "TrainingWrapper", "__version__", "make_policy", "policy_names"]
+__all__ = ["ARM_ENV_ID", "ENV_ID", "TrainingWrapper", "__version__", "make_policy", "policy_names"]
