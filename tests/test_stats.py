@@ -85,7 +85,7 @@ def synthetic():
 
 
 def test_normalized_aggregate_per_group_with_its_interval():
-    runs = st.run_scores(synthetic(), keys=["track"])
+    runs = st.run_scores(synthetic(), keys=["track"], track=None)
     agg = st.normalized_aggregate(runs, "ref", ["track", "controller"]).set_index(["track", "controller"])
     assert len(agg) == 6
     for track in ("tight", "loose"):

@@ -469,6 +469,7 @@ class TrackEntry:
 
     controller: str
     score: float  #: mean over training seeds of the mean over runs of both joints' RMSE [deg]
+    windows: tuple  #: the same mean of each window metric (:func:`window_metrics`) [deg]
     n: int  #: runs
     worst: dict  #: budget column -> max over runs and joints
     over: tuple  #: ((column, value, budget), ...) exceeded: not ranked
@@ -478,6 +479,15 @@ class TrackEntry:
     @property
     def ranked(self) -> bool:
         return not self.over
+
+
+def _seed_mean(rs: Sequence[dict], column: str) -> float:
+    """Mean over training seeds of each seed's mean over its runs (seed, ic rows) of both joints' ``column``."""
+    by_run: dict[tuple, list[float]] = {}
+    for r in rs:
+        by_run.setdefault((r["train_seed"], r["seed"]), []).append(_num(r.get(column, "")))
+    seeds = {k[0] for k in by_run}
+    return float(np.mean([np.mean([np.mean(v) for k, v in by_run.items() if k[0] == ts]) for ts in seeds]))
 
 
 def track_entries(rows: Sequence[dict], track, scenario: str) -> list[TrackEntry]:
@@ -491,15 +501,12 @@ def track_entries(rows: Sequence[dict], track, scenario: str) -> list[TrackEntry
             mine.setdefault(r["controller"], []).append(r)
     out = []
     for name, rs in mine.items():
-        by_run: dict[tuple, list[float]] = {}
-        for r in rs:
-            by_run.setdefault((r["train_seed"], r["seed"]), []).append(_num(r["rmse_deg"]))
-        seeds = sorted({k[0] for k in by_run}, key=lambda x: (x == "", int(x) if x.isdigit() else -1))
-        per_seed = [float(np.mean([np.mean(v) for k, v in by_run.items() if k[0] == ts])) for ts in seeds]
+        seeds = sorted({r["train_seed"] for r in rs}, key=lambda x: (x == "", int(x) if x.isdigit() else -1))
         worst = {c: max(_num(r[c]) if math.isfinite(_num(r[c])) else math.inf for r in rs) for c in BUDGET_COLUMNS}
         terminated = len({(r["train_seed"], r["seed"]) for r in rs if r["terminated"] == "1"})
         default_seed = int(seeds[0]) if seeds and seeds[0].isdigit() else None
-        out.append(TrackEntry(name, float(np.mean(per_seed)), len(by_run), worst, tuple(over_budget(track, worst)),
+        out.append(TrackEntry(name, _seed_mean(rs, "rmse_deg"), tuple(_seed_mean(rs, m.column) for m in window_metrics()),
+                              len({(r["train_seed"], r["seed"]) for r in rs}), worst, tuple(over_budget(track, worst)),
                               terminated, cap_note(track, name, default_seed)))
     return sorted(out, key=lambda e: (not e.ranked, e.terminated > 0, e.score if e.ranked else 0.0, e.controller))
 
@@ -518,7 +525,7 @@ def track_table(rows: Sequence[dict], track, scenario: str) -> list[str]:
         return []
     score = _metrics.metric(SCORE)
     budgeted = [_metrics.metric(c) for c in BUDGET_COLUMNS]
-    head = ["rank", "controller", f"mean {score.label} [{_unit(score)}]",
+    head = ["rank", "controller", RANKING_HEADER, *window_headers(),
             *[f"max {m.label} [{_unit(m)}]" for m in budgeted], "note"]
     body, r = [], 0
     for e in entries:
@@ -526,6 +533,7 @@ def track_table(rows: Sequence[dict], track, scenario: str) -> list[str]:
         note = "; ".join(x for x in (e.note, f"terminated early in {e.terminated}/{e.n} runs: ranked last"
                                      if e.terminated and e.ranked else "") if x)
         body.append([str(r) if e.ranked else OVER_MARK, md_escape(e.controller), fmt(e.score, score.fmt),
+                     *[fmt(v, m.fmt) for v, m in zip(e.windows, window_metrics(), strict=True)],
                      *[_track_cell(e, m.column, m.fmt) for m in budgeted], md_escape(note)])
     out = md_table(head, body, "rl" + "r" * (len(head) - 3) + "l", escape=False)
     over = [e for e in entries if not e.ranked]

@@ -146,10 +146,13 @@ def iqm(values) -> float:
 
 
 # --- results.csv -----------------------------------------------------------------------------------------
-def run_scores(results: pd.DataFrame | str | Path, column: str = "rmse_deg", keys: Sequence[str] = ()) -> pd.DataFrame:
+def run_scores(results: pd.DataFrame | str | Path, column: str = "rmse_deg", keys: Sequence[str] = (),
+               track: str | None = "") -> pd.DataFrame:
     """One row per run (scenario, controller, train_seed, seed, ic and the extra ``keys`` columns) with
     ``score`` = the mean over both joints of ``column``, from results.csv's rows (a DataFrame, a path, or the
-    CSV text). A fixed controller's empty train_seed becomes :data:`NO_SEED`."""
+    CSV text) of one ``track`` ('' = the main run; results.csv's ``track`` column, smc_gym.tracks; None = every
+    row, the caller keying by ``track``). A fixed
+    controller's empty train_seed becomes :data:`NO_SEED`."""
     if isinstance(results, Path) or (isinstance(results, str) and "\n" not in results):
         df = pd.read_csv(results)
     elif isinstance(results, str):
@@ -159,6 +162,10 @@ def run_scores(results: pd.DataFrame | str | Path, column: str = "rmse_deg", key
     missing = {"controller", "joint", column, *EPISODE, *keys} - set(df.columns)
     if missing:
         raise ValueError(f"results: missing column(s) {', '.join(sorted(missing))}")
+    if "track" in df.columns and track is not None:
+        df = df[df["track"].fillna("") == track].copy()
+    elif track:
+        raise ValueError(f"results: no track column, so no rows of track {track!r}")
     if "train_seed" not in df.columns:
         df["train_seed"] = NO_SEED
     df["train_seed"] = pd.to_numeric(df["train_seed"], errors="coerce").fillna(NO_SEED).astype(int)
