@@ -28,13 +28,14 @@ x seeds, each row's value through its reset option (``smc_gym.envs.episode``; th
 the given one, with the unit noise or friction switched on where it has none: a scale of 0 switches it
 off again, exactly). Each value is also applied as the scenario override it stands for (``Param.overrides``),
 which checks it and says whether the value's scenario is stochastic; rows equal those scenarios' runs
-(tested). Metrics stream through :func:`smc_gym.rollout.rollout` (memory O(rows)). A deterministic
+(tested). The batch runs through :func:`smc_gym.closed_loop.closed_loop` (every metric of
+:data:`smc_gym.metrics.METRICS` streamed, memory O(rows); a terminated run reduced over its own steps). A deterministic
 value (no noise, no random disturbance, no randomization) runs one seed whatever ``--seeds`` says: more
 would repeat it. ``--monte-carlo N`` runs N rows of the scenario's ``randomize:`` section (row i seeded
 BASE + i), one batch per policy.
 
 Outputs in DIR: ``robustness.csv`` (long format: one row per controller, param, value, seed or sample,
-joint), ``robustness.md`` (per parameter and policy: nominal RMSE, worst case, median, fraction of runs
+joint; a column per registered metric, :func:`csv_columns`), ``robustness.md`` (per parameter and policy: nominal RMSE, worst case, median, fraction of runs
 within 1 deg) and ``figures/robustness_<param>.png`` (mean-joint RMSE against the value, median per
 policy with the min-max band over seeds), ``figures/monte_carlo_ecdf.png``. Text outputs are
 byte-identical across runs of the same command; ``terminated`` is 0/1 as in the evaluator's results.csv;
@@ -65,7 +66,7 @@ from .cli import Parser, add_jobs, add_out, add_quiet, add_seeds
 from .parallel import add_backend_arguments
 from .scenarios import Scenario, load_scenario
 
-__all__ = ["MAX_ROWS", "PARAMS", "Param", "PolicyFailed", "main", "run_monte_carlo", "run_param", "seeds_per_value"]
+__all__ = ["MAX_ROWS", "PARAMS", "Param", "PolicyFailed", "csv_columns", "main", "run_monte_carlo", "run_param", "seeds_per_value"]
 
 DEFAULT_OUT = "leaderboard/robustness"
 DEFAULT_SCENARIO = "case1"
@@ -77,8 +78,16 @@ WITHIN_DEG = 1.0  #: [deg] a run "within 1 deg" has a mean-joint RMSE at most th
 NOISE_UNIT = {"sigma_q": (1e-3, 1e-3), "sigma_dq": (1e-2, 1e-2)}  #: case2's sigmas [rad], [rad/s]
 #: unit friction for friction_scale: viscous [N m s/rad] and Coulomb [N m] per joint
 REFERENCE_FRICTION = {"viscous": (1.0, 1.0), "coulomb": (1.0, 1.0)}
-CSV_COLUMNS = ("controller", "param", "value", "seed", "joint", "rmse_deg", "aae_deg", "max_torque_Nm",
-               "chattering_Nm", "terminated")
+#: robustness.csv's columns before and after the metrics (every metric of smc_gym.metrics.METRICS, read at call time)
+KEY_COLUMNS = ("controller", "param", "value", "seed", "joint")
+TAIL_COLUMNS = ("terminated",)
+
+
+def csv_columns() -> tuple[str, ...]:
+    """robustness.csv's columns: the keys, every registered metric (:data:`smc_gym.metrics.METRICS`), terminated."""
+    from . import metrics
+
+    return (*KEY_COLUMNS, *[m.column for m in metrics.METRICS], *TAIL_COLUMNS)
 
 
 def _scale_pair(pair: Sequence[float], v: float) -> list[float]:
@@ -168,13 +177,13 @@ def _stochastic(sc: Scenario) -> bool:
 
 def _batch(sc: Scenario, policy_name: str, seeds: np.ndarray, options: dict | None) -> dict[str, np.ndarray]:
     """One batch: rows seeded ``seeds``, reset with ``options`` (per-row values, or None)."""
-    from .leaderboard.plan import make_env
+    from .closed_loop import closed_loop
+    from .envs import make_env
     from .policies import make_policy
-    from .rollout import rollout
 
     venv = make_env(sc, len(seeds))
     try:
-        stats = rollout(venv, make_policy(policy_name, venv), seeds=seeds, options=options)
+        res = closed_loop(venv, make_policy(policy_name, venv), seeds=seeds, options=options)
     except ConfigError:
         raise
     except Exception as exc:  # the policy raised, or returned an action the env refuses (shape, type)
@@ -182,8 +191,7 @@ def _batch(sc: Scenario, policy_name: str, seeds: np.ndarray, options: dict | No
                            f"{' '.join(str(exc).split())[:300]}") from None
     finally:
         venv.close()
-    return {"rmse_deg": stats.rmse_deg(), "aae_deg": stats.aae_deg(), "max_torque_Nm": stats.max_abs_tau,
-            "chattering_Nm": stats.tv_tau, "terminated": np.repeat(stats.terminated[:, None], 2, axis=1)}
+    return {**res.metrics, "terminated": np.repeat(res.terminated[:, None], 2, axis=1)}
 
 
 def seeds_per_value(sc: Scenario, param: Param, values: Sequence[float], n_seeds: int) -> list[int]:
@@ -234,7 +242,8 @@ def robustness_csv(rows: Sequence[dict[str, Any]]) -> str:
     neutralized (:func:`smc_gym.leaderboard.report.csv_cell`)."""
     from .leaderboard.report import csv_text
 
-    return csv_text(CSV_COLUMNS, [[_cell(r[c]) for c in CSV_COLUMNS] for r in rows])
+    columns = csv_columns()
+    return csv_text(columns, [[_cell(r[c]) for c in columns] for r in rows])
 
 
 def _runs(rows: Sequence[dict[str, Any]]):
@@ -395,7 +404,7 @@ class _Study:
 def _available(names: list[str], sc: Scenario) -> list[str]:
     """The policies whose files are there; a trained agent without them is skipped with a one-line notice
     (as in the evaluator)."""
-    from .leaderboard.plan import make_env
+    from .envs import make_env
     from .policies import PolicyUnavailable, make_policy
 
     env, kept = make_env(sc, 1), []

@@ -96,7 +96,7 @@ def test_policies_that_have_run_still_stack_and_their_stack_runs_its_own_step(en
 
 
 def test_closed_loop_on_the_vector_env_equals_the_numpy_parts():
-    from smc_gym.rollout import rollout
+    from smc_gym.closed_loop import closed_loop
 
     venv = gym.make_vec("TwoLinkTracking-v0", num_envs=16, vectorization_mode="vector_entry_point", horizon=0.3,
                         scenario="case2")
@@ -106,10 +106,10 @@ def test_closed_loop_on_the_vector_env_equals_the_numpy_parts():
         policy = make_policy("proposed", venv)
         if not compiled:
             policy._fused = None  # the numpy parts
-        stats.append(rollout(venv, policy, seeds=range(16), options={"p": plants}))
-    for name in ("sum_e2", "sum_abs_e", "max_abs_tau", "tv_tau"):
-        np.testing.assert_array_equal(getattr(stats[0], name), getattr(stats[1], name))
-    assert np.ptp(stats[0].sum_e2[:, 0]) > 0
+        stats.append(closed_loop(venv, policy, seeds=range(16), options={"p": plants}).metrics)
+    for name in stats[0]:
+        np.testing.assert_array_equal(stats[0][name], stats[1][name], err_msg=name)
+    assert np.ptp(stats[0]["rmse_deg"][:, 0]) > 0
 
 
 def test_other_models_fall_back_to_the_numpy_parts(env):

@@ -4,6 +4,7 @@ every value equals the batch reduced in one chunk."""
 import numpy as np
 import pytest
 
+from smc_gym import closed_loop as cl
 from smc_gym import metrics as m
 from smc_gym import policies
 from smc_gym.leaderboard import plan as lp
@@ -44,8 +45,8 @@ def kick_job():
 def _run(job, monkeypatch, chunk):
     monkeypatch.setattr(m, "CHUNK_STEPS", chunk)
     calls = []
-    episode = lr._episode
-    monkeypatch.setattr(lr, "_episode", lambda *a, **k: calls.append(a[1:]) or episode(*a, **k))
+    run = cl._run
+    monkeypatch.setattr(cl, "_run", lambda *a, **k: calls.append(a[4:]) or run(*a, **k))
     return lr.run_batch(job), calls
 
 
@@ -65,8 +66,20 @@ def test_a_late_failure_is_rerun_and_equals_the_one_chunk_reduction(kick_job, mo
 def test_without_the_rerun_the_failed_rows_second_half_would_be_wrong(kick_job, monkeypatch):
     whole, _ = _run(kick_job, monkeypatch, 100_000)
     monkeypatch.setattr(m, "CHUNK_STEPS", 16)
-    _, rec, _, _ = lr._episode(kick_job)
+    _, env, policy = kick_job.build()
+    rec = cl._run(env, policy, list(kick_job.seeds), {"q0": kick_job.q0, "dq0": kick_job.dq0}, env.max_steps,
+                  kick_job.settle_threshold_deg)
     assert rec.metrics.exact.tolist() == [True, False, True]
     once = rec.metrics.result()
     assert not np.allclose(once["rmse_2nd_half_deg"][1], whole.metrics["rmse_2nd_half_deg"][1], rtol=1e-6)
     np.testing.assert_allclose(once["rmse_deg"], whole.metrics["rmse_deg"], rtol=1e-12)
+
+
+def test_without_the_rerun_the_inexact_values_are_nan_not_wrong(kick_job, monkeypatch):
+    whole, _ = _run(kick_job, monkeypatch, 100_000)
+    monkeypatch.setattr(m, "CHUNK_STEPS", 16)
+    _, env, policy = kick_job.build()
+    res = cl.closed_loop(env, policy, seeds=kick_job.seeds, options={"q0": kick_job.q0, "dq0": kick_job.dq0},
+                         rerun=False)
+    assert np.isnan(res.metrics["rmse_2nd_half_deg"][1]).all() and np.isfinite(res.metrics["rmse_2nd_half_deg"][[0, 2]]).all()
+    np.testing.assert_allclose(res.metrics["rmse_deg"], whole.metrics["rmse_deg"], rtol=1e-12)

@@ -74,13 +74,13 @@ def test_work_items_are_plain_data_for_any_backend():
 
 def _scenario_run(sc, policy, seeds):
     """The oracle: one batch of ``sc`` itself (no reset options), rmse_deg (N, 2) and terminated (N,)."""
-    from smc_gym.leaderboard.plan import make_env
+    from smc_gym.closed_loop import closed_loop
+    from smc_gym.envs import make_env
     from smc_gym.policies import make_policy
-    from smc_gym.rollout import rollout
 
     venv = make_env(sc, len(seeds))
-    stats = rollout(venv, make_policy(policy, venv), seeds=seeds)
-    return stats.rmse_deg(), stats.terminated
+    res = closed_loop(venv, make_policy(policy, venv), seeds=seeds)
+    return res.metrics["rmse_deg"], res.terminated
 
 
 SWEEPS = {"arm_scale": [0.5, 1.0, 2.0], "disturbance_scale": [0.0, 1.0, 5.0], "noise_scale": [0.0, 3.0, 30.0],

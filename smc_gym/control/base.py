@@ -52,6 +52,13 @@ class BasePolicy:
     state_name: str = "state"
     #: rows the policy is built for (per-row gains), or None for any number of rows
     n_rows: int | None = None
+    #: the state is worth a time series in the evaluator's figures (the SMC's adaptive estimates)
+    state_trace: bool = False
+
+    def fixed_time_bound(self):
+        """(T1, T2) [s] per joint, each (2,), where the policy guarantees convergence within T1 + T2
+        whatever the initial state (a finite bound); None otherwise (the default)."""
+        return None
 
     def initial_state(self, n_envs: int = 1) -> np.ndarray | None:
         """The state of a fresh episode, (n_envs, *state_shape) zeros (None for a stateless policy)."""

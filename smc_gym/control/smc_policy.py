@@ -14,6 +14,8 @@ included); its error names the row.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from smc_gym.dynamics import TwoLinkArm
 from smc_gym.envs import OBS_DDQD, OBS_DQ, OBS_E, OBS_EDOT, OBS_Q
 
@@ -31,6 +33,7 @@ class SMCPolicy(ConfiguredPolicy):
 
     state_shape = (3, 2)
     state_name = "v_hat"
+    state_trace = True  #: the adaptive estimates are drawn (Fig. 6)
     DERIVED = ("_fused",)  #: the compiled step, built from the controller on first use (stack_rows drops it)
 
     def __init__(self, config: ControllerConfig, nominal_arm: TwoLinkArm, tau_max, dt: float):
@@ -42,6 +45,18 @@ class SMCPolicy(ConfiguredPolicy):
     def from_env(cls, config: ControllerConfig, env) -> SMCPolicy:
         """The controller with the env's nominal model, torque limit and control period."""
         return cls(config, env_attribute(env, "nominal_arm"), env_attribute(env, "tau_max"), env_attribute(env, "dt"))
+
+    def fixed_time_bound(self):
+        """(T1, T2) [s] per joint of Eq. (14) and the reaching bound (:func:`.theory.fixed_time_bound`)
+        when both are finite; None for per-row gains or a part without a bound."""
+        from .theory import fixed_time_bound
+
+        if self.config is None:
+            return None
+        b = fixed_time_bound(self.config)
+        if not np.all(np.isfinite(b.total)):
+            return None
+        return np.asarray(b.T1, dtype=np.float64), np.asarray(b.T2, dtype=np.float64)
 
     def _predict(self, obs, v_hat, deterministic):
         """tau / tau_max and v_hat_next from the compiled step (:mod:`.fused`; equal to :meth:`_torque`'s

@@ -13,6 +13,18 @@ from .two_link_tracking import (
 from .vector import TwoLinkTrackingVectorEnv
 
 
+def make_env(scenario, n: int):
+    """The native vector env of ``scenario`` (a :class:`~smc_gym.scenarios.Scenario`) with ``n`` rows.
+    ``max_episode_steps=None``: the scenario's horizon ends the episode (the registered 10,000 steps
+    would cut a longer one)."""
+    import gymnasium as gym
+
+    import smc_gym  # noqa: F401  (registers the env)
+
+    return gym.make_vec("TwoLinkTracking-v0", num_envs=n, vectorization_mode="vector_entry_point", scenario=scenario,
+                        max_episode_steps=None)
+
+
 def register_envs() -> None:
     """Registers TwoLinkTracking-v0 with Gymnasium (importing smc_gym does it): the function of the
     ``gymnasium.envs`` entry point (Gymnasium 0.26-0.29 call it when gymnasium is imported;
@@ -35,5 +47,6 @@ __all__ = [
     "OBS_QD",
     "TwoLinkTrackingEnv",
     "TwoLinkTrackingVectorEnv",
+    "make_env",
     "register_envs",
 ]

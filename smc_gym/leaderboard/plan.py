@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..config_io import ConfigError
+from ..envs import make_env
 from ..errors import UserError
 from ..scenarios import Scenario, load_scenario, scenario_names
 
@@ -47,7 +48,6 @@ __all__ = [
     "PlanRequest",
     "batch_rows",
     "build_plan",
-    "make_env",
     "policy_api",
     "seeds_for",
     "trained_seeds",
@@ -68,18 +68,6 @@ def policy_api():
     from .. import policies
 
     return policies.policy_names, policies.make_policy, policies.PolicyUnavailable
-
-
-def make_env(scenario: Scenario, n: int):
-    """The native vector env of ``scenario`` with ``n`` rows."""
-    import gymnasium as gym
-
-    import smc_gym  # noqa: F401  (registers the env)
-
-    # max_episode_steps=None: the scenario's horizon ends the episode (the registered 10,000 steps would cut
-    # a longer one)
-    return gym.make_vec("TwoLinkTracking-v0", num_envs=n, vectorization_mode="vector_entry_point", scenario=scenario,
-                        max_episode_steps=None)
 
 
 @dataclass
@@ -178,14 +166,14 @@ def seeds_for(scenario: Scenario, cli_seeds: int | None) -> int:
 
 def batch_rows(scenario: Scenario, n_seeds: int, seed_base: int, reference0=None):
     """(seeds, ic, q0, dq0, sweep_e0, trace_rows) of the scenario's batch. ``reference0`` = (q_d(0),
-    dq_d(0)) is needed for the settling sweep (default: read from a one-row env)."""
+    dq_d(0)) is needed for the settling sweep (default: the scenario's reference at t = 0)."""
     ics = [tuple(c) for c in scenario.evaluation.initial_conditions] or [tuple(scenario.q0)]
     q0 = np.repeat(np.array(ics, dtype=np.float64), n_seeds, axis=0)
     ic = np.repeat(np.arange(len(ics)), n_seeds)
     dq0 = np.tile(np.array(scenario.dq0, dtype=np.float64), (len(q0), 1))
     sweep = np.full(len(q0), np.nan)
     if scenario.evaluation.settling_sweep:
-        qd0, dqd0 = reference0 if reference0 is not None else _reference0(scenario, seed_base)
+        qd0, dqd0 = reference0 if reference0 is not None else _reference0(scenario)
         e0 = np.array(SWEEP_ERRORS)
         q0 = np.vstack([q0, qd0 + e0[:, None]])
         dq0 = np.vstack([dq0, np.tile(dqd0, (len(e0), 1))])
@@ -196,16 +184,12 @@ def batch_rows(scenario: Scenario, n_seeds: int, seed_base: int, reference0=None
     return seeds, ic, q0, dq0, sweep, trace_rows
 
 
-def _reference0(scenario: Scenario, seed: int):
-    """(q_d(0), dq_d(0)) [rad, rad/s], exact (from the observation, not measured)."""
-    from ..envs import OBS_DQD, OBS_QD
+def _reference0(scenario: Scenario):
+    """(q_d(0), dq_d(0)) [rad, rad/s] from the scenario's reference (exact, what the env observes at t = 0)."""
+    from ..references import make_reference, reference_columns
 
-    env1 = make_env(scenario, 1)
-    try:
-        obs, _ = env1.reset(seed=seed)
-    finally:
-        env1.close()
-    return obs[0, OBS_QD], obs[0, OBS_DQD]
+    qd = np.asarray(reference_columns(make_reference(scenario.reference), 0.0), dtype=np.float64)
+    return qd[0:2], qd[2:4]
 
 
 def _jsonable(v: Any) -> Any:
@@ -236,21 +220,14 @@ def _describe_policy(policy) -> Any:
 
 
 def _bound(policy):
-    """(T1, T2) per joint from smc_gym.control.theory for policies whose config has surface and reaching
-    parts and a finite T1 + T2; else None."""
-    cfg = getattr(policy, "config", None)
-    if cfg is None or not hasattr(cfg, "surface") or not hasattr(cfg, "reaching"):
+    """(T1, T2) [s] per joint, the policy's fixed-time bound where it states a finite one
+    (``policy.fixed_time_bound()``, :class:`smc_gym.control.base.BasePolicy`); else None."""
+    ask = getattr(policy, "fixed_time_bound", None)
+    bound = ask() if callable(ask) else None
+    if bound is None:
         return None
-    try:
-        from ..control.theory import fixed_time_bound
-
-        b = fixed_time_bound(cfg)
-    except Exception:  # not an SMC config the theory knows
-        return None
-    total = np.asarray(b.total, dtype=np.float64)
-    if not np.all(np.isfinite(total)):
-        return None
-    return np.asarray(b.T1, dtype=np.float64), np.asarray(b.T2, dtype=np.float64)
+    T1, T2 = (np.asarray(b, dtype=np.float64) for b in bound)
+    return T1, T2
 
 
 def _train_seed(policy) -> int | None:

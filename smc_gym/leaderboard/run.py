@@ -1,12 +1,11 @@
 """Running the plan: one batch per job on the native vector env, reduced to per-row metrics.
 
-:func:`run_batch` drives the policy's batched ``predict`` on the job's vector env to the horizon. After
-every step it feeds ``info["tracking_error"]`` (the true error), ``info["torque"]`` and the action to a
-:class:`smc_gym.metrics.MetricStream`, which reduces them as they come (O(N) memory, whatever the
-horizon), and sums the env's reward per row (the episode return, what SB3's ``evaluate_policy`` reports);
-a row that terminates (failure) is reduced over its own steps. The time series of the job's
-trace rows (first seed of each initial condition) and the policy's state, when it is an ndarray of shape
-(n_envs, 3, 2) (an adaptive estimate), are kept for the figures.
+:func:`run_batch` runs the job's rows through :func:`smc_gym.closed_loop.closed_loop` (the closed loop
+every tool shares: every metric of :data:`smc_gym.metrics.METRICS` streamed, O(N) memory whatever the
+horizon, the episode return per row, its rule for a failed row: reduced over its own steps). The time
+series of the job's trace rows (first seed of each initial condition) are kept for the figures, with
+the policy's state where the policy says it is worth one (``policy.state_trace``: the SMC's adaptive
+estimates).
 
 :func:`run_all` runs every job of a plan through :func:`smc_gym.parallel.run_tasks` (local worker
 processes that fail fast when one dies, or Ray: a :class:`~smc_gym.leaderboard.plan.Job` pickles, and the
@@ -25,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..metrics import MetricStream
+from ..closed_loop import closed_loop
 from .plan import Job, Plan
 
 __all__ = ["RunResult", "merge_seeds", "run_all", "run_batch", "run_job"]
@@ -61,94 +60,27 @@ class RunResult:
         return np.flatnonzero(self.ic < 0)
 
 
-class _Recorder:
-    """A batch's metrics, streamed (:class:`smc_gym.metrics.MetricStream`), and the time series of its R
-    trace rows (T steps, N rows)."""
-
-    def __init__(self, T: int, N: int, R: np.ndarray, dt: float, threshold_deg: float, n_steps=None):
-        self.R = R
-        self.metrics = MetricStream(N, T, dt, threshold_deg, n_steps)
-        self.E, self.TAU = (np.zeros((T, len(R), 2)) for _ in range(2))
-        self.Q = np.empty((T, len(R), 2))
-        self.V = None
-        self.failure = [""] * N
-        self.terminated = np.zeros(N, bool)  #: the row's episode ended early (failure)
-        self.returns = np.zeros(N)  #: the env's reward summed over each row's episode (to its end)
-
-    def record(self, k: int, action, state, info, terminated, reward=0.0) -> None:
-        # a row on its autoreset step has no step info (NEXT_STEP, as SyncVectorEnv): zeros, never reduced
-        # (the row's episode ended with the step before); when every row is there, the keys are absent
-        e, tau = info.get("tracking_error", 0.0), info.get("torque", 0.0)
-        ended = terminated & ~self.terminated
-        self.returns += np.where(self.terminated, 0.0, reward)  # a row's terminating step counts, later ones not
-        self.metrics.push(e, tau, action, ended)
-        N = len(self.failure)
-        self.E[k], self.TAU[k] = np.broadcast_to(e, (N, 2))[self.R], np.broadcast_to(tau, (N, 2))[self.R]
-        self.Q[k] = np.asarray(info.get("q", np.zeros((N, 2))))[self.R]
-        if isinstance(state, np.ndarray) and state.shape == (N, 3, 2):
-            if self.V is None and k == 0:
-                self.V = np.zeros((self.E.shape[0], len(self.R), 3, 2))
-            if self.V is not None:
-                self.V[k] = state[self.R]
-        for i in np.flatnonzero(ended):
-            self.failure[i] = str(info["failure"][i])
-        self.terminated |= ended
-
-
-def _episode(job: Job, T: int | None = None, n_steps=None):
-    """Build the job's env and policy, run every row for ``T`` steps (default: the horizon) and return
-    (env, recorder, q_init, e_init). With ``n_steps`` the rows' episode lengths are known (the rerun of
-    :func:`run_batch`)."""
-    from ..envs import OBS_QD
-
+def run_batch(job: Job) -> RunResult:
+    """Run one job to the horizon (:func:`smc_gym.closed_loop.closed_loop`, every metric exact) and keep
+    its trace rows' time series (see the module docstring)."""
+    t_start = time.perf_counter()
     _, env, policy = job.build()
     if "torch" in sys.modules:  # one thread in every worker (a Ray worker imports torch in build())
         sys.modules["torch"].set_num_threads(1)
     N, R = len(job.seeds), job.trace_rows
-    T = int(env.max_steps) if T is None else T
-    obs, info = env.reset(seed=[int(s) for s in job.seeds], options={"q0": job.q0, "dq0": job.dq0})
-    q_init = np.asarray(info["q"])[R].copy()
-    e_init = q_init - obs[R][:, OBS_QD]
-    rec = _Recorder(T, N, R, env.dt, job.settle_threshold_deg, n_steps)
-    state, start = None, np.ones(N, bool)
-    for k in range(T):
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
-        obs, reward, terminated, truncated, info = env.step(action)
-        rec.record(k, action, state, info, terminated, reward)
-        start = terminated | truncated
-    env.close()
-    return env, rec, q_init, e_init
-
-
-def run_batch(job: Job) -> RunResult:
-    """Run one job to the horizon and reduce it to metrics (see the module docstring). Metrics stream
-    (O(N) memory besides the trace rows); the second-half metrics of a row that terminated early need
-    its samples from n // 2 on, so when :class:`~smc_gym.metrics.MetricStream` marks such a row inexact,
-    the batch is run once more, as far as the last such row's end, with every row's length known, and
-    those rows' metrics are taken from that run (a deterministic rerun: its lengths must agree)."""
-    t_start = time.perf_counter()
-    env, rec, q_init, e_init = _episode(job)
-    T = int(env.max_steps)
-    N, R = len(job.seeds), job.trace_rows
-    metrics = rec.metrics.result()
-    n_steps = rec.metrics.n.copy()
-    redo = np.flatnonzero(~rec.metrics.exact)
-    if len(redo):
-        T2 = int(n_steps[redo].max())
-        _, again, _, _ = _episode(job, T2, np.minimum(n_steps, T2))
-        if not np.array_equal(again.terminated[redo], rec.terminated[redo]):
-            raise RuntimeError(f"{job.scenario_name}/{job.controller}: a rerun of the batch terminated other rows "
-                               "(the policy or the env is not deterministic)")
-        for col, v in again.metrics.result().items():
-            metrics[col][redo] = v[redo]
-    trace = {"t": (np.arange(T) + 1) * env.dt, "q": rec.Q.transpose(1, 0, 2).copy(),
-             "e": rec.E.transpose(1, 0, 2).copy(), "tau": rec.TAU.transpose(1, 0, 2).copy(),
-             "q_init": q_init, "e_init": e_init, "v": None if rec.V is None else rec.V.transpose(1, 0, 2, 3).copy(),
-             "n_steps": n_steps[R].copy()}
-    return RunResult(job.scenario_name, job.controller, float(env.dt), T, job.seeds.copy(), job.ic.copy(),
-                     job.q0.copy(), job.sweep_e0.copy(), metrics, n_steps, rec.failure, R.copy(), trace,
+    try:
+        res = closed_loop(env, policy, seeds=job.seeds, options={"q0": job.q0, "dq0": job.dq0},
+                          settle_threshold_deg=job.settle_threshold_deg, trace_rows=R)
+    finally:
+        env.close()
+    tr = res.trace
+    trace = {"t": tr["t"], "q": tr["q"].transpose(1, 0, 2).copy(), "e": tr["e"].transpose(1, 0, 2).copy(),
+             "tau": tr["tau"].transpose(1, 0, 2).copy(), "q_init": tr["q_init"], "e_init": tr["q_init"] - tr["qd_init"],
+             "v": None if tr["v"] is None else tr["v"].transpose(1, 0, 2, 3).copy(), "n_steps": res.n_steps[R].copy()}
+    return RunResult(job.scenario_name, job.controller, res.dt, res.max_steps, job.seeds.copy(), job.ic.copy(),
+                     job.q0.copy(), job.sweep_e0.copy(), res.metrics, res.n_steps, res.failure, R.copy(), trace,
                      time.perf_counter() - t_start,
-                     None if job.train_seed is None else np.full(N, int(job.train_seed)), rec.returns.copy())
+                     None if job.train_seed is None else np.full(N, int(job.train_seed)), res.episode_return)
 
 
 def run_job(job: Job) -> RunResult:

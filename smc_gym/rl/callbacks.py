@@ -2,15 +2,16 @@
 
 The evaluation runs the *deployed* agent (:class:`~smc_gym.rl.deploy.AgentPolicy`: the current
 network, a frozen copy of the normalization statistics and, for residual agents, a fresh base policy)
-for one deterministic episode of each evaluation scenario on the standard env, acting at every control
-period, and scores it like the evaluator: RMSE and AAE in degrees over info["tracking_error"] of every
-step (Eq. 58-59). The score that picks the best model (saved as soon as it is found: the deploy files
+for one deterministic episode of each evaluation scenario (a one-row native vector env, acting at every
+control period) through :func:`smc_gym.closed_loop.closed_loop`, and scores it like the evaluator: RMSE
+and AAE in degrees over info["tracking_error"] of every step (Eq. 58-59); a failed episode is reduced
+over its own steps, and its score (below) is inf. The score that picks the best model (saved as soon as it is found: the deploy files
 agent.json, actor.safetensors, normalization.json, and for continued training model.zip and
 vecnormalize.pkl) is ``config.best_by``:
 
-- ``first``: the first evaluation scenario's mean RMSE over both joints [deg];
+- ``first``: the first evaluation scenario's mean RMSE over both joints [deg] (:func:`model_score`);
 - ``mean_relative`` (residual agents): the mean over the evaluation scenarios of
-  RMSE(agent) / RMSE(base alone), so that a model better on the training scenario but worse elsewhere
+  score(agent) / RMSE(base alone), so that a model better on the training scenario but worse elsewhere
   (e.g. light-arm vs case1) does not win.
 """
 from __future__ import annotations
@@ -30,32 +31,29 @@ from .actor import MlpActor
 from .deploy import AgentPolicy, DeploySpec, ObsNormalizer, write_deploy_files
 
 
-def tracking_metrics(errors: np.ndarray) -> dict[str, float]:
-    """RMSE and AAE per joint in degrees (Eq. 58-59) of true errors ``errors`` (T, 2) in rad."""
-    from ..metrics import aae_deg, rmse_deg  # the evaluator's definitions
-
-    rmse, aae = rmse_deg(errors), aae_deg(errors)
+def tracking_metrics(rmse_deg: np.ndarray, aae_deg: np.ndarray) -> dict[str, float]:
+    """The log row's tracking numbers from RMSE and AAE per joint (2,) [deg] (Eq. 58-59)."""
+    rmse, aae = np.asarray(rmse_deg, dtype=np.float64), np.asarray(aae_deg, dtype=np.float64)
     return {"rmse_q1": float(rmse[0]), "rmse_q2": float(rmse[1]), "rmse_mean": float(rmse.mean()),
             "aae_q1": float(aae[0]), "aae_q2": float(aae[1])}
 
 
 def run_episode(policy: Any, env: Any, seed: int) -> dict[str, float]:
-    """One deterministic episode of ``policy`` on single env ``env``; tracking metrics, return, failure."""
-    obs, _ = env.reset(seed=seed)
-    state, errors, ret, failure = None, [], 0.0, None
-    while True:
-        action, state = policy.predict(obs, state, None, True)
-        obs, reward, terminated, truncated, info = env.step(action)
-        errors.append(info["tracking_error"])
-        ret += reward
-        if terminated or truncated:
-            failure = info.get("failure")
-            break
-    m = tracking_metrics(np.array(errors))
-    if failure is not None:  # an episode cut short by a failure must never look good
-        m = {k: math.inf for k in m}
-    m.update({"return": float(ret), "steps": len(errors), "failed": failure is not None})
+    """One deterministic episode of ``policy`` on ``env`` (a one-row native vector env) through
+    :func:`smc_gym.closed_loop.closed_loop`: its tracking metrics (a failed episode's over its own steps,
+    the closed loop's rule), return, steps and ``failed``."""
+    from ..closed_loop import closed_loop
+
+    res = closed_loop(env, policy, seeds=[seed])
+    m = tracking_metrics(res.metrics["rmse_deg"][0], res.metrics["aae_deg"][0])
+    m.update({"return": float(res.episode_return[0]), "steps": int(res.n_steps[0]), "failed": bool(res.terminated[0])})
     return m
+
+
+def model_score(m: dict[str, Any]) -> float:
+    """The mean RMSE [deg] of an evaluation episode for picking the best model; inf for a failed episode
+    (an episode cut short by a failure must never look good: the ranking rule of smc_gym.closed_loop)."""
+    return math.inf if m["failed"] else float(m["rmse_mean"])
 
 
 class ProgressBar(BaseCallback):
@@ -173,17 +171,18 @@ class TrackingEvalCallback(BaseCallback):
         row: dict[str, Any] = {"timesteps": self.steps, "wall_time_s": round(t - self.t0, 3)}
         ep = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
         row["train_episode_return"] = float(np.mean(ep)) if ep else math.nan
-        parts = []
+        parts, scores = [], {}
         for name, env in self.envs.items():
             m = run_episode(self.policy_now(env), env, self.config.seed)
+            scores[name] = model_score(m)
             for key in ("rmse_q1", "rmse_q2", "rmse_mean", "aae_q1", "aae_q2", "return"):
                 row[f"{name}/{key}"] = m[key]
             parts.append(f"{name} RMSE [{m['rmse_q1']:.4g}, {m['rmse_q2']:.4g}] deg"
                          + (" FAILED" if m["failed"] else ""))
         if self.config.best_by == "mean_relative" and self.base_eval:
-            score = float(np.mean([row[f"{n}/rmse_mean"] / self.base_eval[n]["rmse_mean"] for n in self.scenarios]))
+            score = float(np.mean([scores[n] / model_score(self.base_eval[n]) for n in self.scenarios]))
         else:
-            score = row[f"{self.scenarios[0]}/rmse_mean"]
+            score = scores[self.scenarios[0]]
         row["score"] = score
         improved = score < self.best or self.best_step is None
         row["best"] = bool(improved)
@@ -202,4 +201,4 @@ class TrackingEvalCallback(BaseCallback):
         return row
 
 
-__all__ = ["ProgressBar", "TrackingEvalCallback", "run_episode", "tracking_metrics"]
+__all__ = ["ProgressBar", "TrackingEvalCallback", "model_score", "run_episode", "tracking_metrics"]

@@ -335,6 +335,7 @@ class AgentPolicy(BasePolicy):
         self._rng = np.random.default_rng()
         if base is not None:
             self.state_shape, self.state_name = base.state_shape, base.state_name
+            self.state_trace = bool(getattr(base, "state_trace", False))  # the base's state, drawn as its own
 
     def initial_state(self, n_envs: int = 1):
         return self.base.initial_state(n_envs) if self.base is not None else None

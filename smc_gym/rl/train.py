@@ -216,9 +216,11 @@ def make_train_env(cfg: AgentConfig, seed: int):
 
 
 def make_eval_env(cfg: AgentConfig, scenario: str):
-    from ..envs import TwoLinkTrackingEnv
+    """The evaluation env of ``scenario``: one row of the native vector env (the closed loop's env)."""
+    from ..envs import make_env
+    from ..scenarios import load_scenario
 
-    return TwoLinkTrackingEnv(scenario, **({"horizon": cfg.eval_horizon} if cfg.eval_horizon else {}))
+    return make_env(load_scenario(scenario, **({"horizon": cfg.eval_horizon} if cfg.eval_horizon else {})), 1)
 
 
 # --- reproducibility ---------------------------------------------------------------------------------

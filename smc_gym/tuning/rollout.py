@@ -15,8 +15,8 @@ failure        -       "" or the first row's failure (e.g. the joint-speed limit
                        above cover the samples before it and the candidate is not usable
 =============  ======  ===========================================================================
 
-The reductions are streamed by :func:`smc_gym.rollout.rollout` (O(rows) memory) and equal the metrics
-module's on the full arrays (tested). The whole batch is one policy with per-row gains, so a step of B candidates is one
+The batch runs through :func:`smc_gym.closed_loop.closed_loop` (the metrics of
+:data:`smc_gym.metrics.METRICS`, streamed, O(rows) memory; a failed row reduced over its own steps). The whole batch is one policy with per-row gains, so a step of B candidates is one
 vectorized controller call and one compiled env step.
 """
 from __future__ import annotations
@@ -29,8 +29,8 @@ import numpy as np
 
 from smc_gym.config_io import ConfigError
 from smc_gym.control.family import family_of, policy_type_of
-from smc_gym.leaderboard.plan import make_env
-from smc_gym.rollout import rollout
+from smc_gym.closed_loop import closed_loop
+from smc_gym.envs import make_env
 from smc_gym.scenarios import Scenario
 
 __all__ = ["Effort", "config_from_dict", "evaluate_configs", "row_policy"]
@@ -86,11 +86,11 @@ def evaluate_configs(configs: Sequence, scenario: Scenario, seeds: Sequence[int]
         env.close()
         return [Effort(math.nan, math.nan, math.nan, f"rejected: {exc}")]
     try:
-        stats = rollout(env, policy, seeds=np.tile(np.asarray(seeds), len(configs)))
+        res = closed_loop(env, policy, seeds=np.tile(np.asarray(seeds), len(configs)), rerun=False)
     finally:
         env.close()
-    rmse, peak, tv = stats.rmse_deg(), stats.max_abs_tau, stats.tv_tau  # Eq. (58) per row and joint
-    failure = [f or ("terminated" if t else "") for f, t in zip(stats.failure, stats.terminated, strict=True)]
+    rmse, peak, tv = res.metrics["rmse_deg"], res.metrics["max_torque_Nm"], res.metrics["chattering_Nm"]  # Eq. (58)
+    failure = [f or ("terminated" if t else "") for f, t in zip(res.failure, res.terminated, strict=True)]
     out = []
     for i in range(len(configs)):
         rows = slice(i * n_seeds, (i + 1) * n_seeds)
