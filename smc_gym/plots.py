@@ -1,26 +1,27 @@
-"""The leaderboard's figures (matplotlib, Agg backend): the paper's Figs. 1-9 and a settling-time sweep.
+"""The leaderboard's figures (matplotlib, Agg backend): time series per joint, estimates, initial
+conditions, a settling-time sweep, every scenario's errors.
 
-:func:`draw` runs drawing tasks over :class:`~smc_gym.leaderboard.run.RunResult` lists and writes PNGs;
-:mod:`smc_gym.paper.figures` picks which scenario each figure shows. The figures:
+:func:`draw` runs drawing tasks over :class:`~smc_gym.leaderboard.run.RunResult` lists and writes PNGs
+under the file names (and paper citations in titles) given to it: :mod:`smc_gym.paper.figures` picks
+which scenario each figure shows and names them after the paper's Figs. 1-9 (its ``FIGURE_CAPTIONS``).
+The drawing functions:
 
-=====================================  ==========================================================================
-file                                   content (paper figure)
-=====================================  ==========================================================================
-fig1_tracking.png                      q and q_d per joint, case1, enlarged inset of the first 2 s (Fig. 1)
-fig2_error.png                         e per joint, case1, enlarged inset of the second half (Fig. 2)
-fig3_torque.png                        applied torque per joint, case1, inset of the first 0.3 s (Fig. 3)
-fig4_v1.png, fig5_v2.png, fig6_v3.png  adaptive estimates v1..v3 per joint from the policy state (Figs. 4-6)
-fig7_initial_conditions.png            q per joint from each initial condition, one row per policy (Fig. 7)
-                                       (beyond MAX_LINES = 24: 24 evenly spaced ones, median, 10-90 % band)
-fig8_noise_error.png                   e per joint under measurement noise, case2 (Fig. 8)
-fig9_noise_torque.png                  torque per joint under measurement noise, case2 (Fig. 9)
-fig10_settling_vs_initial_error.png    settling time vs initial error (log), with T1 + T2 (not in the paper)
-fig11_errors_all_scenarios.png         tracking error of every policy on every scenario (not in the paper)
-=====================================  ==========================================================================
+=====================  ==================================================================================
+function               content
+=====================  ==================================================================================
+:func:`tracking`       q and q_d per joint, enlarged inset of the first 2 s
+:func:`errors`         e per joint, enlarged inset of the second half
+:func:`torques`        applied torque per joint, inset of the first 0.3 s
+:func:`estimates`      one figure per component of the policy state, for the policies with a state trace
+                       (``policy.state_trace``: the SMCs' adaptive estimates v1..v3)
+:func:`initial_conditions`  q per joint from each initial condition, one row per policy
+                       (beyond MAX_LINES = 24: 24 evenly spaced ones, median, 10-90 % band)
+:func:`settling_sweep` settling time vs initial error (log), with the fixed-time bound T1 + T2
+:func:`all_scenarios`  tracking error of every policy on every scenario
+=====================  ==================================================================================
 
-Every time series is the first seed of the scenario's first initial condition. Figures 4-6 show the
-policies whose state is an ndarray (n_envs, 3, 2) (the SMCs' v_hat); the bound T1 + T2 (and T1) is drawn
-for the first named baseline (the paper's proposed controller) where it is finite.
+Every time series is the first seed of the scenario's first initial condition. The bound T1 + T2 (and
+T1) is drawn for the first named baseline (the paper's proposed controller) where it states a finite one.
 
 Readability: a panel draws at most :data:`MAX_PANEL_LINES` policies (:func:`pick_lines`: the named
 baselines set by :func:`prepare`, then the best by the scenario's mean RMSE), the others as one grey band
@@ -258,15 +259,15 @@ def _start_inset(t_end):
     return inset
 
 
-def _tracking(results, colors, scenario, folder, written):
+def _tracking(results, colors, scenario, folder, name, title, written):
     ref_res = results[0]
     t, q = _series(ref_res, "q")
     _, e = _series(ref_res, "e")
     horizon = ref_res.max_steps * ref_res.dt
     t_zoom = min(2.0, horizon)
-    fig = _per_joint_figure(results, colors, f"Trajectory tracking, {scenario} (cf. Fig. 1)", "q [rad]",
+    fig = _per_joint_figure(results, colors, title, "q [rad]",
                             lambda r: _series(r, "q"), _start_inset(t_zoom), reference=(t, q - e))
-    _save(fig, folder, "fig1_tracking.png", written)
+    _save(fig, folder, name, written)
 
 
 def _errors(results, colors, scenario, folder, name, title, written):
@@ -283,11 +284,13 @@ def _torques(results, colors, scenario, folder, name, title, written):
     _save(fig, folder, name, written)
 
 
-def _estimates(results, colors, scenario, folder, written):
+def _estimates(results, colors, scenario, folder, figures, written):
+    """One figure per state component k of the policies with a state trace, ``figures[k]`` = (file
+    name, title) (the SMC's v_hat: k = 0, 1, 2)."""
     with_v, rest = pick_lines([r for r in results if r.trace.get("v") is not None])
     if not with_v:
         return
-    for k, fig_no in ((0, 4), (1, 5), (2, 6)):
+    for k, (name, title) in enumerate(figures):
         fig, axes = plt.subplots(2, 1, figsize=(10.5, 6), sharex=True, constrained_layout=True)
         for j, ax in enumerate(axes):
             for res in with_v:
@@ -303,8 +306,8 @@ def _estimates(results, colors, scenario, folder, written):
             axes[0].set_title(f"{len(with_v)} policies drawn; not drawn: {', '.join(r.controller for r in rest)}",
                               fontsize=8)
         axes[-1].set_xlabel("t [s]")
-        fig.suptitle(f"Adaptive estimate $\\hat v_{k + 1}$ (Eq. 19), {scenario} (cf. Fig. {fig_no})")
-        _save(fig, folder, f"fig{fig_no}_v{k + 1}.png", written)
+        fig.suptitle(title)
+        _save(fig, folder, name, written)
 
 
 MAX_LINES = 24  #: at most this many individual lines per panel; beyond, a deterministic sample and a band
@@ -339,7 +342,7 @@ def _band(res, n_t: int, j: int):
     return out
 
 
-def _initial_conditions(results, colors, scenario, folder, written):
+def _initial_conditions(results, colors, scenario, folder, name, cite, written):
     """Fig. 7: q per joint from each initial condition; beyond :data:`MAX_LINES` initial conditions, a
     deterministic sample of that many lines over the median and the 10-90 % band of all of them."""
     results, rest = pick_lines([r for r in results if len(r.trace_rows) > 1])
@@ -386,11 +389,11 @@ def _initial_conditions(results, colors, scenario, folder, written):
         ax.set_xlabel("t [s]")
     sampled = f"; {len(shown)} of {n_ic} shown, band 10-90 %" if many else ""
     left_out = f"\n{len(results)} policies shown; not shown: {', '.join(r.controller for r in rest)}" if rest else ""
-    fig.suptitle(f"Tracking from different initial positions, {scenario} (cf. Fig. 7{sampled}){left_out}")
-    _save(fig, folder, "fig7_initial_conditions.png", written)
+    fig.suptitle(f"Tracking from different initial positions, {scenario} ({cite}{sampled}){left_out}")
+    _save(fig, folder, name, written)
 
 
-def _sweep(results, colors, bounds, scenario, folder, threshold_deg, written):
+def _sweep(results, colors, bounds, scenario, folder, threshold_deg, name, written):
     results, rest = pick_lines([r for r in results if (r.ic < 0).any()])
     if not results:
         return
@@ -435,10 +438,10 @@ def _sweep(results, colors, bounds, scenario, folder, threshold_deg, written):
     axes[0].set_ylim(0, top * 1.08)
     _legend_outside(fig, axes)
     fig.suptitle(f"Settling time vs initial error, {scenario} (triangles: not settled within {horizon:g} s)")
-    _save(fig, folder, "fig10_settling_vs_initial_error.png", written)
+    _save(fig, folder, name, written)
 
 
-def _all_scenarios(by_scenario, colors, folder, written):
+def _all_scenarios(by_scenario, colors, folder, name, written):
     """Tracking error of every policy on every scenario (first seed, first q0), symlog in degrees."""
     names = list(by_scenario)
     fig, axes = plt.subplots(len(names), 2, figsize=(13, 2.3 * len(names) + 0.9), sharex=False, squeeze=False,
@@ -475,7 +478,7 @@ def _all_scenarios(by_scenario, colors, folder, written):
         ax.set_xlabel("t [s]")
     fig.suptitle("Tracking error on every scenario (symlog: linear within 0.1 deg; y-axis: 0.1-99.9 % of the lines "
                  "drawn)")
-    _save(fig, folder, "fig11_errors_all_scenarios.png", written)
+    _save(fig, folder, name, written)
 
 
 _TASKS: list = []

@@ -35,9 +35,10 @@ would repeat it. ``--monte-carlo N`` runs N rows of the scenario's ``randomize:`
 BASE + i), one batch per policy.
 
 Outputs in DIR: ``robustness.csv`` (long format: one row per controller, param, value, seed or sample,
-joint; a column per registered metric, :func:`csv_columns`), ``robustness.md`` (per parameter and policy: nominal RMSE, worst case, median, fraction of runs
-within 1 deg) and ``figures/robustness_<param>.png`` (mean-joint RMSE against the value, median per
-policy with the min-max band over seeds), ``figures/monte_carlo_ecdf.png``. Text outputs are
+joint; a column per registered metric, :func:`csv_columns`), ``robustness.md`` (per parameter and
+policy: nominal RMSE, worst case, median, fraction of runs within 1 deg) and
+``figures/robustness_<param>.png`` (mean-joint RMSE against the value, median per policy with the
+min-max band over seeds), ``figures/monte_carlo_ecdf.png``. Text outputs are
 byte-identical across runs of the same command; ``terminated`` is 0/1 as in the evaluator's results.csv;
 names a spreadsheet would run as formulas are neutralized, Markdown is escaped. At the end one summary
 line per parameter goes to stdout (the policies by median RMSE; not with ``--quiet``).
@@ -66,7 +67,8 @@ from .cli import Parser, add_jobs, add_out, add_quiet, add_seeds
 from .parallel import add_backend_arguments
 from .scenarios import Scenario, load_scenario
 
-__all__ = ["MAX_ROWS", "PARAMS", "Param", "PolicyFailed", "csv_columns", "main", "run_monte_carlo", "run_param", "seeds_per_value"]
+__all__ = ["MAX_ROWS", "PARAMS", "Param", "PolicyFailed", "csv_columns", "main", "run_monte_carlo", "run_param",
+           "seeds_per_value"]
 
 DEFAULT_OUT = "leaderboard/robustness"
 DEFAULT_SCENARIO = "case1"

@@ -51,7 +51,7 @@ def captured(monkeypatch):
 def _draw_fig7(results, captured):
     colors = plots.prepare(sorted({r.controller for r in results}))
     written = []
-    plots.initial_conditions(results, colors, "ic-study", None, written)
+    plots.initial_conditions(results, colors, "ic-study", None, "fig7_initial_conditions.png", "cf. Fig. 7", written)
     assert written == ["fig7_initial_conditions.png"]
     (fig,) = captured
     return fig

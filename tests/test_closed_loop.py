@@ -88,3 +88,21 @@ def test_bad_arguments():
         closed_loop(_venv(2), _Push([]), seeds=[0, 1], steps=0)
     with pytest.raises(ValueError, match="window"):
         closed_loop(_venv(2, horizon=0.1), _Push([]), seeds=[0, 1], windows=[(50, 200)])
+
+
+class _Shaped:
+    """Zero torque with a state shaped like the SMC's v_hat (N, 3, 2), and an opinion on tracing it."""
+
+    def __init__(self, state_trace):
+        if state_trace is not None:
+            self.state_trace = state_trace
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((len(obs), 2), np.float32), np.ones((len(obs), 3, 2))
+
+
+@pytest.mark.parametrize("says, kept", [(None, False), (False, False), (True, True)])
+def test_the_state_is_traced_only_when_the_policy_says_so(says, kept):
+    venv = _venv(2, scenario="case1", horizon=0.05)
+    res = closed_loop(venv, _Shaped(says), seeds=[0, 1], trace_rows=[0])
+    assert (res.trace["v"] is not None) == kept  # asked, not sniffed from the shape

@@ -244,3 +244,29 @@ def test_tuned_section_pairs_names_and_is_absent_without_tuned_policies():
     ranking = text.split("Ranking of the tuned controllers:")[1]
     assert ranking.index("p-tuned") < ranking.index("q-tuned") and "q2" not in ranking
     assert rp.tuned_section(plan, rank([result("p", [[3.0, 3.0]], ic=(0,))])) == []
+
+
+def test_the_plan_asks_the_policy_for_its_fixed_time_bound():
+    class Bounded:
+        def fixed_time_bound(self):
+            return [1.0, 2.0], [3.0, 4.0]
+
+    class Unbounded:
+        config = load_scenario("case1")  # a config the theory would not know: nothing is guessed from it
+
+        def fixed_time_bound(self):
+            return None
+
+    T1, T2 = lp._bound(Bounded())
+    assert T1.tolist() == [1.0, 2.0] and T2.tolist() == [3.0, 4.0]
+    assert lp._bound(Unbounded()) is None and lp._bound(object()) is None
+
+
+def test_the_sweep_starts_from_the_scenarios_reference_without_an_env(monkeypatch):
+    ic = load_scenario("initial-conditions")
+    monkeypatch.setattr(lp, "make_env", lambda *a, **k: pytest.fail("batch_rows built an env"))
+    from smc_gym.references import make_reference, reference_columns
+
+    qd = reference_columns(make_reference(ic.reference), 0.0)
+    q0 = lp.batch_rows(ic, 1, 0)[2]
+    np.testing.assert_array_equal(q0[-len(lp.SWEEP_ERRORS):], np.array(qd[0:2]) + np.array(lp.SWEEP_ERRORS)[:, None])

@@ -1,5 +1,6 @@
-"""smc_gym.paper_fit: the scoring on synthetic tables with known answers, the closed loop of the shipped
-scenario table1-radians, the noise rescaling against the env's own noise, and the CLI."""
+"""smc_gym.paper.fit (``python -m smc_gym.paper_fit``): the scoring on synthetic tables with known answers
+(the paper check's), the closed loop of the shipped scenario table1-radians, the per-row noise scale
+against the env's own noise, and the CLI."""
 from __future__ import annotations
 
 import math
@@ -10,7 +11,10 @@ import pandas as pd
 import pytest
 
 import smc_gym
-from smc_gym import paper_fit as pf
+from smc_gym import paper_fit
+from smc_gym.paper import claims
+from smc_gym.paper import fit as pf
+from smc_gym.paper import zhang2022
 from smc_gym.config_io import ConfigError
 from smc_gym.metrics import aae_deg, rmse_deg
 from smc_gym.scenarios import load_scenario
@@ -110,20 +114,35 @@ def test_closed_loop_streaming_sums_equal_the_metrics_module():
         np.testing.assert_allclose(got[i, 1], aae_deg(np.array(E)), rtol=1e-9)
 
 
-def test_noise_rescaling_equals_the_envs_own_noise():
-    """A row with noise factor f on case2 sees what an env with sigma f x case2 sees (same seed)."""
+def test_noise_scale_equals_the_envs_own_noise():
+    """A row with noise scale v on case2 sees what an env with sigma v x case2 sees (same seed)."""
     base = load_scenario("case2", arm="unit")
-    marks = [0, 150]
+    windows = [(0, 150), (75, 150)]
     q0, dq0, seeds = np.array([[1.0, 0.0], [0.3, 1.2]]), np.zeros((2, 2)), np.array([4, 7])
-    factor = np.array([[2.0, 2.0, 3.0, 3.0], [0.0, 0.0, 0.0, 0.0]])
-    S2, S1, _ = pf._run(base, q0, dq0, seeds, factor, marks)
-    loud = base.with_overrides(noise={"sigma_q": [2e-3, 2e-3], "sigma_dq": [3e-2, 3e-2]})
+    m, _ = pf._run(base, q0, dq0, seeds, np.array([3.0, 0.0]), windows)
+    loud = base.with_overrides(noise={"sigma_q": [3e-3, 3e-3], "sigma_dq": [3e-2, 3e-2]})
     quiet = base.with_overrides(noise={"sigma_q": [0.0, 0.0], "sigma_dq": [0.0, 0.0]})
     for row, sc in enumerate((loud, quiet)):
-        T2, T1, _ = pf._run(sc, q0[row:row + 1], dq0[row:row + 1], seeds[row:row + 1], None, marks)
-        np.testing.assert_allclose(S2[:, :, row], T2[:, :, 0], rtol=1e-9)
-        np.testing.assert_allclose(S1[:, :, row], T1[:, :, 0], rtol=1e-9)
-    assert not np.allclose(S2[1, :, 0], S2[1, :, 1])  # the noise level matters at all
+        want, _ = pf._run(sc, q0[row:row + 1], dq0[row:row + 1], seeds[row:row + 1], None, windows)
+        np.testing.assert_allclose(m[:, :, :, row], want[:, :, :, 0], rtol=1e-9)
+    assert not np.allclose(m[1, :, 0, 0], m[1, :, 0, 1])  # the noise level matters at all
+
+
+def test_a_noise_level_the_env_cannot_scale_to_is_refused():
+    with pytest.raises(ConfigError, match=r"grid\.noise \(0\.001, 0\.5\): allowed: multiples of"):
+        pf._rows(pf.Grid(noise=((1e-3, 0.5),)), np.zeros(2), load_scenario("case2").noise.scale())
+
+
+def test_the_paper_table_is_zhang2022s_and_the_scoring_the_paper_checks():
+    """The preferred import works (it was PAPER_TABLE1, absent from zhang2022, behind a fallback), and the
+    search scores a table exactly as the paper check's Table 1 reading does."""
+    assert pf.paper_table1() is zhang2022.TABLE1 and pf.CONTROLLERS == tuple(zhang2022.CONTROLLERS)
+    m = np.random.default_rng(1).uniform(5, 30, (4, 2, 2))
+    s = pf.score(m, pf.paper_table1(), "radians")
+    value, ratio = claims.table1_deviations(m, claims.table1_array() * zhang2022.RADIANS_TO_DEG)
+    np.testing.assert_array_equal(s.value_dev, value)
+    np.testing.assert_array_equal(s.ratio_dev, ratio)
+    assert paper_fit.main is pf.main  # python -m smc_gym.paper_fit: the documented command
 
 
 def test_failed_rows_mark_the_setting_and_rank_it_last(tmp_path, monkeypatch):

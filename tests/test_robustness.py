@@ -126,3 +126,31 @@ def test_monte_carlo_draws_one_plant_per_row():
     rows = run_monte_carlo(load_scenario("randomized", horizon=0.2), "proposed", 4)
     assert [r["seed"] for r in rows] == [0, 0, 1, 1, 2, 2, 3, 3]
     assert len({r["rmse_deg"] for r in rows if r["joint"] == 1}) == 4
+
+
+def test_a_registered_metric_reaches_robustness_csv_and_results_csv(monkeypatch):
+    """One METRICS entry (monkeypatched in) is a column of robustness.csv and of the evaluator's
+    results.csv, computed by the same closed loop: every metric column of the registry, none hard-coded."""
+    import io
+
+    from smc_gym import metrics as m
+    from smc_gym.leaderboard import plan as lp
+    from smc_gym.leaderboard import report as rp
+    from smc_gym.leaderboard.run import run_batch
+
+    extra = m.Metric("mean_abs_tau_Nm", "N m", "mean torque", "mean |tau|",
+                     m.Total(lambda c: np.abs(c.tau), lambda s, n, dt: s / n))
+    monkeypatch.setattr(m, "METRICS", (*m.METRICS, extra))
+    rob = pd.read_csv(io.StringIO(robustness.robustness_csv(
+        run_param(SHORT, "pid", PARAMS["disturbance_scale"], [1.0], n_seeds=1))))
+    assert list(rob.columns) == ["controller", "param", "value", "seed", "joint", *[x.column for x in m.METRICS],
+                                 "terminated"]
+    plan = lp.build_plan(lp.PlanRequest(("case1",), ("pid",), 1, 0, 0.2), notice=lambda msg: None)
+    res = run_batch(plan.jobs[0])
+    results = pd.read_csv(io.StringIO(rp.results_csv(plan, [res])))
+    lp._BUILT.clear()
+    assert {x.column for x in m.METRICS} <= set(results.columns)
+    # the same run (case1, seed 0, pid, disturbance at 1x) in both tables, every metric
+    for col in [x.column for x in m.METRICS]:
+        np.testing.assert_allclose(rob[col].to_numpy(), results[col].to_numpy(), rtol=1e-7, err_msg=col)
+    assert (rob["mean_abs_tau_Nm"] > 0).all()

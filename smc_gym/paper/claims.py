@@ -33,6 +33,8 @@ __all__ = [
     "Table1Fit",
     "Verdict",
     "judge",
+    "table1_array",
+    "table1_deviations",
     "table1_fit",
     "table1_reading",
     "tracking_time_finding",
@@ -396,23 +398,43 @@ class Table1Fit:
 METRIC_OF = {"RMSE": ("rmse_deg", 0), "AAE": ("aae_deg", 1)}
 
 
+def table1_array(table=None) -> np.ndarray:
+    """Table 1 (default: the paper's, :data:`zhang2022.TABLE1`) as an array (4, 2, 2) [controller in
+    ``zhang2022.CONTROLLERS`` order (proposed first), RMSE/AAE, joint], in its own unit."""
+    t = paper.TABLE1 if table is None else table
+    return np.array([t[c] for c in paper.CONTROLLERS], dtype=np.float64)
+
+
+def table1_deviations(ours, table) -> tuple[np.ndarray, np.ndarray]:
+    """The Table 1 scoring: ``ours`` (..., 4, 2, 2) [deg] against ``table`` (4, 2, 2) [deg] (the paper's
+    numbers under a reading, :func:`table1_array` x scale), both [controller, RMSE/AAE, joint] with proposed
+    first. Returns (|ours / paper - 1| of the 16 numbers, (..., 4, 2, 2); |ours ratio / paper ratio - 1| of
+    the 12 ratios controller k / proposed, k = 2..4, (..., 3, 2, 2)); nan/inf where ours is not finite."""
+    m, p = np.asarray(ours, dtype=np.float64), np.asarray(table, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        value = np.abs(m / p - 1.0)
+        ratio = np.abs((m[..., 1:, :, :] / m[..., :1, :, :]) / (p[1:] / p[:1]) - 1.0)
+    return value, ratio
+
+
 def table1_fit(ev: Evidence, scenario: str, scale: float) -> Table1Fit:
-    """The 16 numbers and 12 ratios of Table 1 (x ``scale``) against ours on ``scenario``; raises Missing."""
+    """The 16 numbers and 12 ratios of Table 1 (x ``scale``) against ours on ``scenario``
+    (:func:`table1_deviations`); raises Missing."""
     ss = ev.need(scenario)
-    pap, ours = {}, {}
-    for c in paper.CONTROLLERS:
-        for name, (col, idx) in METRIC_OF.items():
+    pap = table1_array() * scale
+    ours = np.array([[ss[c].mean[col][:2] for col, _ in METRIC_OF.values()] for c in paper.CONTROLLERS],
+                    dtype=np.float64)
+    value, ratio = table1_deviations(ours, pap)
+    pap_d, ours_d, dev, rp, ro, rdev = {}, {}, {}, {}, {}, {}
+    for i, c in enumerate(paper.CONTROLLERS):
+        for mi, name in enumerate(METRIC_OF):
             for j in range(2):
-                pap[(c, name, j + 1)] = paper.TABLE1[c][idx][j] * scale
-                ours[(c, name, j + 1)] = float(ss[c].mean[col][j])
-    dev = {k: abs(ours[k] / pap[k] - 1.0) for k in pap}
-    rp, ro = {}, {}
-    for (c, name, j) in pap:
-        if c != paper.PROPOSED:
-            rp[(c, name, j)] = pap[(c, name, j)] / pap[(paper.PROPOSED, name, j)]
-            ro[(c, name, j)] = ours[(c, name, j)] / ours[(paper.PROPOSED, name, j)]
-    rdev = {k: abs(ro[k] / rp[k] - 1.0) for k in rp}
-    return Table1Fit(scenario, scale, pap, ours, dev, rp, ro, rdev)
+                k = (c, name, j + 1)
+                pap_d[k], ours_d[k], dev[k] = float(pap[i, mi, j]), float(ours[i, mi, j]), float(value[i, mi, j])
+                if i:  # controllers 2-4 over proposed
+                    rp[k], ro[k] = float(pap[i, mi, j] / pap[0, mi, j]), float(ours[i, mi, j] / ours[0, mi, j])
+                    rdev[k] = float(ratio[i - 1, mi, j])
+    return Table1Fit(scenario, scale, pap_d, ours_d, dev, rp, ro, rdev)
 
 
 def _key_text(k: tuple) -> str:

@@ -1,6 +1,7 @@
 """The paper's Figs. 1-9 (and two of ours) from a run: which scenario each figure shows, and its caption.
 
-Drawing is :mod:`smc_gym.plots`; this module only picks the data: Figs. 1-6 from case1 (or the first
+Drawing is :mod:`smc_gym.plots`; this module picks the data and names the files (the paper's figure
+numbers): Figs. 1-6 from case1 (or the first
 scenario run), Fig. 7 and the settling sweep from the initial-conditions study (or the first scenario with
 several initial conditions or a sweep), Figs. 8-9 from case2.
 """
@@ -44,18 +45,22 @@ def _tasks(by_scenario: dict, colors: dict, bounds: dict, folder: Path, threshol
     main = paper.CASE1 if paper.CASE1 in by_scenario else next(iter(by_scenario))
     rs = by_scenario[main]
     tasks = [
-        (plots.tracking, (rs, colors, main, folder)),
+        (plots.tracking, (rs, colors, main, folder, "fig1_tracking.png", f"Trajectory tracking, {main} (cf. Fig. 1)")),
         (plots.errors, (rs, colors, main, folder, "fig2_error.png",
                         f"Tracking error, {main} (cf. Fig. 2; inset: second half enlarged)")),
         (plots.torques, (rs, colors, main, folder, "fig3_torque.png",
                          f"Control input, {main} (cf. Fig. 3; inset: first 0.3 s enlarged)")),
-        (plots.estimates, (rs, colors, main, folder)),
+        (plots.estimates, (rs, colors, main, folder,
+                           [(f"fig{n}_v{k + 1}.png", f"Adaptive estimate $\\hat v_{k + 1}$ (Eq. 19), {main} (cf. Fig. {n})")
+                            for k, n in enumerate((4, 5, 6))])),
     ]
     ic = next((s for s in (paper.IC_STUDY, *by_scenario) if s in by_scenario
                and any(len(r.trace_rows) > 1 or (r.ic < 0).any() for r in by_scenario[s])), None)
     if ic is not None:
-        tasks.append((plots.initial_conditions, (by_scenario[ic], colors, ic, folder)))
-        tasks.append((plots.settling_sweep, (by_scenario[ic], colors, bounds, ic, folder, threshold_deg)))
+        tasks.append((plots.initial_conditions, (by_scenario[ic], colors, ic, folder, "fig7_initial_conditions.png",
+                                                 "cf. Fig. 7")))
+        tasks.append((plots.settling_sweep, (by_scenario[ic], colors, bounds, ic, folder, threshold_deg,
+                                             "fig10_settling_vs_initial_error.png")))
     if paper.CASE2 in by_scenario:
         rs2 = by_scenario[paper.CASE2]
         tasks.append((plots.errors, (rs2, colors, paper.CASE2, folder, "fig8_noise_error.png",
@@ -64,7 +69,7 @@ def _tasks(by_scenario: dict, colors: dict, bounds: dict, folder: Path, threshol
         tasks.append((plots.torques, (rs2, colors, paper.CASE2, folder, "fig9_noise_torque.png",
                                       f"Control torque under measurement noise, {paper.CASE2} (cf. Fig. 9; inset: first "
                                       "0.3 s enlarged)")))
-    tasks.append((plots.all_scenarios, (by_scenario, colors, folder)))
+    tasks.append((plots.all_scenarios, (by_scenario, colors, folder, "fig11_errors_all_scenarios.png")))
     return tasks
 
 

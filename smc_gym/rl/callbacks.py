@@ -5,8 +5,8 @@ network, a frozen copy of the normalization statistics and, for residual agents,
 for one deterministic episode of each evaluation scenario (a one-row native vector env, acting at every
 control period) through :func:`smc_gym.closed_loop.closed_loop`, and scores it like the evaluator: RMSE
 and AAE in degrees over info["tracking_error"] of every step (Eq. 58-59); a failed episode is reduced
-over its own steps, and its score (below) is inf. The score that picks the best model (saved as soon as it is found: the deploy files
-agent.json, actor.safetensors, normalization.json, and for continued training model.zip and
+over its own steps, and its score (below) is inf. The score that picks the best model (saved as soon as
+it is found: the deploy files agent.json, actor.safetensors, normalization.json, and for continued training model.zip and
 vecnormalize.pkl) is ``config.best_by``:
 
 - ``first``: the first evaluation scenario's mean RMSE over both joints [deg] (:func:`model_score`);

@@ -16,8 +16,9 @@ failure        -       "" or the first row's failure (e.g. the joint-speed limit
 =============  ======  ===========================================================================
 
 The batch runs through :func:`smc_gym.closed_loop.closed_loop` (the metrics of
-:data:`smc_gym.metrics.METRICS`, streamed, O(rows) memory; a failed row reduced over its own steps). The whole batch is one policy with per-row gains, so a step of B candidates is one
-vectorized controller call and one compiled env step.
+:data:`smc_gym.metrics.METRICS`, streamed, O(rows) memory; a failed row reduced over its own steps).
+The whole batch is one policy with per-row gains, so a step of B candidates is one vectorized controller
+call and one compiled env step.
 """
 from __future__ import annotations
 
