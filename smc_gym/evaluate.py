@@ -49,7 +49,6 @@ from .leaderboard.run import RunResult, run_all, run_batch
 from .leaderboard.summary import rank
 from .metrics import DEFAULT_SETTLE_THRESHOLD_DEG
 from .output import OutputError, OutputSet
-from .paper import zhang2022
 from .paper.check import paper_check_md
 from .paper.evidence import gather
 from .paper.figures import FIGURE_CAPTIONS, captions
@@ -59,7 +58,6 @@ from .provenance import portable_command
 
 __all__ = [
     "OUTPUT_FILES",
-    "PAPER_TABLE1",
     "PROG",
     "SWEEP_ERRORS",
     "EvalError",
@@ -72,7 +70,6 @@ __all__ = [
 
 PROG = "python -m smc_gym.evaluate"
 DEFAULT_OUT = "leaderboard"
-PAPER_TABLE1 = zhang2022.TABLE1
 OUTPUT_FILES = ("results.csv", "provenance.json", "leaderboard.md", "paper_check.md", "settling_sweep.csv", "index.html")
 
 

@@ -128,12 +128,14 @@ def check(plan, jobs: int = 1) -> int:
 
 
 #: [B] per run of a robustness study kept in the parent until the outputs are written: its two long-format
-#: rows (dicts of numpy scalars, 0.9-1.1 KB measured with tracemalloc), their copy in transit and CSV line
-RESULT_ROW_BYTES = 2048
+#: rows (dicts of numpy scalars, one per metric of the registry: 1.87 KB measured with tracemalloc for 9
+#: metrics), their copy in transit and CSV line
+RESULT_ROW_BYTES = 4096
 
 
 def rollout_bytes(n_rows: int, noisy: bool) -> int:
-    """[B] a batch of :func:`smc_gym.rollout.rollout` (the robustness study) while it runs: per row the env's
-    and the policy's state and, where the scenario has noise, its noise block. Measured (tracemalloc, peak of
-    ``run_param`` on case1 with noise, 1,000 and 4,000 rows): 34.4-34.6 KB per row; the estimate 36.1 KB."""
-    return int(n_rows) * (ROW_STATE_BYTES + (NOISE_BLOCK * 4 * 8 if noisy else 0))
+    """[B] a batch of :func:`smc_gym.closed_loop.closed_loop` (the robustness study) while it runs: per row
+    the env's and the policy's state, the metric stream's buffers and, where the scenario has noise, its
+    noise block. Measured (tracemalloc, peak of ``run_param`` on case1 with noise, 991 rows, 0.3 s): 45.0 KB
+    per row; the estimate 48.4 KB."""
+    return int(n_rows) * (ROW_STATE_BYTES + STREAM_ARRAYS * CHUNK_STEPS * _SAMPLE + (NOISE_BLOCK * 4 * 8 if noisy else 0))
