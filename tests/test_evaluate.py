@@ -28,7 +28,10 @@ TEXT_OUTPUTS = ("results.csv", "provenance.json", "leaderboard.md", "paper_check
 
 class PDPolicy:
     """A stand-in policy with the predict contract (tests only): PD on the measured error, and a
-    (n, 3, 2) state that integrates |e| so the state-recording path is exercised."""
+    (n, 3, 2) state that integrates |e|, which it says is worth a trace (``state_trace``), so the
+    state-recording path is exercised."""
+
+    state_trace = True
 
     def __init__(self, env, kp=400.0, kd=40.0):
         self.tau_max = np.asarray(env.tau_max, dtype=np.float64)
