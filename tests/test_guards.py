@@ -328,7 +328,7 @@ def test_robustness_memory_estimate_is_checked_before_any_work(tmp_path, capsys,
     err = _one_error_line(capsys)
     assert "estimated" in err and budget.ENV_VAR in err and "--seeds" in err
     assert not (tmp_path / "r").exists()
-    monkeypatch.setenv(budget.ENV_VAR, str(budget.BASE_BYTES + 3000 * 40_000))  # 3,000 noisy runs fit
+    monkeypatch.setenv(budget.ENV_VAR, str(budget.BASE_BYTES + 3000 * 60_000))  # 3,000 noisy runs fit (52.5 KB each)
     assert robustness.main(args) == 0
 
 
@@ -344,8 +344,10 @@ def test_robustness_summary_and_one_boolean_format(tmp_path, capsys):
 
 
 def test_terminated_is_0_1_in_both_tables():
-    rows = [{"controller": "x", "param": "delay_steps", "value": 0.0, "seed": 0, "joint": j, "rmse_deg": 1.0,
-             "aae_deg": 1.0, "max_torque_Nm": 1.0, "chattering_Nm": 1.0, "terminated": t}
+    from smc_gym.metrics import METRICS
+
+    rows = [{"controller": "x", "param": "delay_steps", "value": 0.0, "seed": 0, "joint": j,
+             **{m.column: 1.0 for m in METRICS}, "terminated": t}
             for j, t in ((1, np.True_), (2, np.False_))]
     assert [r["terminated"] for r in _rows_of(robustness.robustness_csv(rows))] == ["1", "0"]
 
