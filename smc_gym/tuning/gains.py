@@ -151,7 +151,7 @@ def resolve_derived(config, scenario: Scenario):
     from smc_gym.control import tunable_gains
     from smc_gym.control.family import policy_type_of
 
-    from ..leaderboard.plan import make_env
+    from ..envs import make_env
 
     from .plugin import PluginConfig
 
