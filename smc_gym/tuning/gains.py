@@ -152,7 +152,6 @@ def resolve_derived(config, scenario: Scenario):
     from smc_gym.control.family import policy_type_of
 
     from ..envs import make_env
-
     from .plugin import PluginConfig
 
     if isinstance(config, PluginConfig):  # a plugin: its gains are the factory's defaults
