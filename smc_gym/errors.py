@@ -28,7 +28,7 @@ class UserError(Exception):
 class PolicyUnavailable(UserError, FileNotFoundError):
     """A registered policy cannot be built because its files (e.g. a trained agent's model.zip) are
     missing; the evaluator skips it with a notice. Here, under both the registry (:mod:`smc_gym.policies`)
-    and the agent family (:mod:`smc_gym.rl.actor`), which raise it."""
+    and the agent family (:mod:`smc_gym.policies.actor`), which raise it."""
 
 
 #: errno values that mean "the disk cannot take the outputs": full, over quota, read-only, I/O error

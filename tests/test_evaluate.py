@@ -499,7 +499,7 @@ def test_table1_radians_reading_as_printed(tmp_path):
 
 # --- training seeds and the tuned table -------------------------------------------------------------
 def test_every_training_seed_runs_and_the_agent_is_one_entry(tmp_path):
-    from smc_gym.rl.deploy import AGENTS_DIR, agent_seeds
+    from smc_gym.policies.agents import AGENTS_DIR, agent_seeds
 
     seeds = agent_seeds(AGENTS_DIR / "residual-sac")
     if len(seeds) < 2:

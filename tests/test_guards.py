@@ -24,8 +24,8 @@ from smc_gym.leaderboard import budget, report
 from smc_gym.leaderboard import plan as lb_plan
 from smc_gym.leaderboard.plan import Job, PlanRequest, batch_rows, build_plan, make_env
 from smc_gym.leaderboard.run import run_batch
-from smc_gym.rl import deploy
-from smc_gym.rl.actor import AgentUnavailable
+from smc_gym.policies import agents as deploy
+from smc_gym.policies.actor import AgentUnavailable
 from smc_gym.scenarios import load_scenario
 
 BASE = ["--horizon", "0.03", "--seeds", "1", "--quiet", "--no-figures"]

@@ -129,7 +129,8 @@ def test_the_graph_is_read():
     found = {(a, b, lv) for a, b, lv, _ in import_edges()}
     assert ("smc_gym.control.controller", "smc_gym.config_io", "module") in found  # absolute, from ... import
     assert ("smc_gym.control.controller", "smc_gym.control.surfaces", "module") in found  # from .surfaces
-    assert ("smc_gym.rl.agents", "smc_gym.rl.deploy", "function") in found  # from . import deploy, in a function
+    assert ("smc_gym.policies", "smc_gym.policies.agents", "function") in found  # from .agents import, in a function
+    assert ("smc_gym.leaderboard.plan", "smc_gym.policies.agents", "function") in found  # from ..policies import agents
     assert ("smc_gym.envs", "smc_gym", "function") in found  # from .. import ENV_ID (an edge to the root)
     assert cycles([("a", "b", "", 0), ("b", "c", "", 0), ("c", "a", "", 0), ("c", "d", "", 0)]) == [{"a", "b", "c"}]
 
@@ -152,3 +153,64 @@ def test_no_import_cycle(edges):
 def test_root_package_imports_no_submodule_at_module_level():
     """The root is imported before every submodule: a module-level import of one would run it first."""
     assert [e for e in import_edges() if e[0] == "smc_gym" and e[2] == "module"] == []
+
+
+def _reaches(edges, start: str) -> set[str]:
+    """Every module ``start`` imports, directly or through others (module- and function-level imports)."""
+    graph: dict[str, set[str]] = {}
+    for a, b, *_ in edges:
+        graph.setdefault(a, set()).add(b)
+    seen, todo = set(), [start]
+    while todo:
+        for b in graph.get(todo.pop(), ()):
+            if b not in seen:
+                seen.add(b)
+                todo.append(b)
+    return seen
+
+
+def test_the_policies_package_is_a_bottom_layer(edges):
+    """smc_gym.policies (the predict contract, the registry, the deployed agents) imports nothing of rl/
+    (training and search), not even from inside a function; the deployed agents import no controller
+    module at module level (a residual agent's base comes from the registry)."""
+    mods = [m for m in _modules() if m == "smc_gym.policies" or m.startswith("smc_gym.policies.")]
+    assert {"smc_gym.policies.base", "smc_gym.policies.agents", "smc_gym.policies.actor"} <= set(mods)
+    for mod in mods:
+        up = sorted(m for m in _reaches(edges, mod) if m == "smc_gym.rl" or m.startswith("smc_gym.rl."))
+        assert not up, f"{mod} imports {up} (training code; the deployed agents need only numpy and safetensors)"
+    module_level = [e for e in edges if e[2] == "module"]
+    for mod in mods:
+        down = sorted(m for m in _reaches(module_level, mod) if m.startswith("smc_gym.control"))
+        assert not down, f"{mod} imports {down} at module level (the families build on the policies, not under them)"
+
+
+_NO_TORCH = r"""
+import sys
+import gymnasium as gym
+import numpy as np
+import smc_gym.policies
+from smc_gym.policies import make_policy, policy_names
+env = gym.make("TwoLinkTracking-v0", scenario="light-arm")
+obs, _ = env.reset(seed=0)
+for name in ("sac", "ppo", "td3", "residual-sac"):
+    action, state = make_policy(name, env).predict(obs, None, deterministic=True)
+    assert action.shape == (2,) and np.all(np.isfinite(action)), (name, action)
+names = policy_names()
+heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("torch", "stable_baselines3"))
+training = sorted(m for m in sys.modules if m == "smc_gym.rl" or m.startswith("smc_gym.rl."))
+print(repr((heavy[:5], training)))
+"""
+
+
+def test_deploying_an_agent_imports_neither_torch_nor_sb3():
+    """In a fresh interpreter: importing smc_gym.policies and deploying every shipped agent through
+    make_policy (and listing the policies) leaves torch, stable_baselines3 and smc_gym.rl unimported."""
+    import ast as _ast
+    import os
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _NO_TORCH], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONWARNINGS": "error::UserWarning"})
+    heavy, training = _ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    assert heavy == [] and training == [], f"imported: {heavy} {training}"

@@ -209,7 +209,7 @@ def test_csv_rows_carry_each_rows_train_seed():
 
 
 def test_plan_has_one_job_per_trained_seed(monkeypatch, tmp_path):
-    from smc_gym.rl import deploy
+    from smc_gym.policies import agents as deploy
 
     for k in (0, 3, 7):
         (tmp_path / "ag" / f"seed-{k}").mkdir(parents=True)

@@ -10,11 +10,10 @@ import pytest
 import smc_gym  # noqa: F401
 from smc_gym.config_io import ConfigError, config_names
 from smc_gym.policies import PolicyUnavailable, make_policy, policy_names
-from smc_gym.rl import agents, deploy
-from smc_gym.rl.actor import MlpActor
-from smc_gym.rl.algorithms import ALGORITHMS, ALGOS, algo_spec
+from smc_gym.policies import agents
+from smc_gym.rl.algorithms import ALGORITHMS, ALGOS, actor_from_model, algo_spec
 from smc_gym.rl.config import HYPERPARAMS, load_agent_config
-from smc_gym.rl.deploy import AGENTS_DIR, agent_seeds
+from smc_gym.policies.agents import AGENTS_DIR, agent_seeds
 
 SCENARIO = {"ppo": "case1", "sac": "case1", "residual-sac": "light-arm"}
 SHIPPED = [(name, seed) for name in SCENARIO for seed in agent_seeds(AGENTS_DIR / name)]
@@ -28,7 +27,7 @@ def test_agents_are_found_from_configs_and_folders(tmp_path, monkeypatch):
     shutil.copytree(AGENTS_DIR / "sac" / "seed-0", tmp_path / "my-sac" / "seed-4")
     (tmp_path / "empty").mkdir()
     (tmp_path / ".hidden").mkdir()
-    monkeypatch.setattr(deploy, "AGENTS_DIR", tmp_path)
+    monkeypatch.setattr(agents, "AGENTS_DIR", tmp_path)
     try:
         names = agents.agent_names()
         assert "my-sac" in names and "empty" not in names and ".hidden" not in names
@@ -65,14 +64,14 @@ def test_actor_of_every_algorithm_equals_sb3_predict(algo):
     cls = algo_spec(algo).model_class()
     model = cls("MlpPolicy", env, policy_kwargs={"net_arch": [16, 8]}, device="cpu", seed=0,
                 **({"n_steps": 64, "batch_size": 32} if algo == "ppo" else {}))
-    actor = MlpActor.from_model(model, algo, "relu" if algo != "ppo" else "tanh")
+    actor = actor_from_model(model, algo, "relu" if algo != "ppo" else "tanh")
     assert actor.hidden == [16, 8] and actor.obs_dim == 14 and actor.act_dim == 2
     x = np.random.default_rng(0).normal(size=(64, 14)).astype(np.float32)
     expected, _ = model.predict(x, deterministic=True)
     np.testing.assert_allclose(actor(x), expected, rtol=0, atol=1e-6)
     with pytest.raises(ValueError, match="not a"):
         other = next(a for a in ALGOS if a != algo)
-        MlpActor.from_model(model, other, "relu")
+        actor_from_model(model, other, "relu")
 
 
 @pytest.mark.parametrize("name,seed", SHIPPED)

@@ -13,10 +13,10 @@ import pytest
 import smc_gym  # noqa: F401
 from smc_gym.config_io import ConfigError
 from smc_gym.policies import PolicyUnavailable, make_policy
-from smc_gym.rl import deploy
-from smc_gym.rl.actor import AgentUnavailable
+from smc_gym.policies import agents as deploy
+from smc_gym.policies.actor import AgentUnavailable
 from smc_gym.rl.algorithms import ALGORITHMS
-from smc_gym.rl.deploy import AGENTS_DIR, agent_seeds, load_agent, seed_dir
+from smc_gym.policies.agents import AGENTS_DIR, agent_seeds, load_agent, seed_dir
 from smc_gym.rl.residual import rl_observation
 
 SHIPPED = [(name, seed) for name in ("ppo", "sac", "residual-sac") for seed in agent_seeds(AGENTS_DIR / name)]
@@ -149,7 +149,12 @@ def _truncate(path, keep=0.5):
     (lambda d: (d / "agent.json").write_text((seed_dir(AGENTS_DIR / "ppo", 0) / "agent.json").read_text()
                                              .replace('"activation": "tanh"', '"activation": "relu"')
                                              .replace('"name": "ppo"', '"name": "sac"')), "does not match"),
+    # the card's algorithm disagrees with its actor's (deploying needs no algorithm table: the actor describes itself)
     (lambda d: (d / "agent.json").write_text((d / "agent.json").read_text().replace('"algo": "sac"', '"algo": "dqn"', 1)),
+     "actor of algo 'sac', agent of algo 'dqn'"),
+    (lambda d: (d / "agent.json").write_text((d / "agent.json").read_text().replace('"output": "tanh"', '"output": "relu"')),
+     "output 'relu': allowed tanh, clip"),
+    (lambda d: (d / "agent.json").write_text((d / "agent.json").read_text().replace('"algo": "sac"', '"algo": 3', 1)),
      "bad agent section"),
 ])
 def test_broken_files_are_one_line_agent_unavailable(sac_copy, damage, match):

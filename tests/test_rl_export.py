@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from safetensors.numpy import load_file
 
-from smc_gym.rl.deploy import AGENTS_DIR, seed_dir
+from smc_gym.policies.agents import AGENTS_DIR, seed_dir
 from smc_gym.provenance import retarget_command as portable_command
 from smc_gym.rl.export import RUN_FILES, main
 

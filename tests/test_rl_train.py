@@ -19,11 +19,10 @@ import yaml
 import smc_gym  # noqa: F401
 from smc_gym.config_io import CONFIG_DIR, ConfigError
 from smc_gym.rl.config import AgentConfig, agent_config_names, load_agent_config
-from smc_gym.rl.residual import rl_observation
+from smc_gym.policies.observation import rl_observation
 from smc_gym.rl import train as train_mod
-from smc_gym.rl.actor import MlpActor
-from smc_gym.rl.algorithms import ALGORITHMS
-from smc_gym.rl.deploy import AgentPolicy, DeploySpec, ObsNormalizer, load_agent, seed_dir
+from smc_gym.rl.algorithms import ALGORITHMS, actor_from_model
+from smc_gym.policies.agents import AgentPolicy, DeploySpec, ObsNormalizer, load_agent, seed_dir
 from smc_gym.parallel import Terminated
 from smc_gym.rl.train import OUTPUT_FILES, main
 
@@ -135,7 +134,7 @@ def test_written_agent_equals_the_live_model_and_sb3(trained, agent):
     model = ALGORITHMS[cfg.algo].model_class().load(src / "model.zip", device="cpu")
     env = gym.make("TwoLinkTracking-v0", scenario=cfg.scenario, horizon=0.05)
     after = load_agent(trained[agent], env)
-    live = AgentPolicy(MlpActor.from_model(model, cfg.algo, cfg.policy_kwargs.activation_fn), DeploySpec.from_config(cfg),
+    live = AgentPolicy(actor_from_model(model, cfg.algo, cfg.policy_kwargs.activation_fn), DeploySpec.from_config(cfg),
                        base=after.base, normalizer=after.normalizer)
     obs = np.random.default_rng(0).normal(size=(64, 14)) * 0.5
     a1, s1 = live.predict(obs, None, None, True)
@@ -152,12 +151,12 @@ def test_written_agent_equals_the_live_model_and_sb3(trained, agent):
 
 def test_missing_model_is_policy_unavailable(tmp_path, monkeypatch):
     from smc_gym.policies import PolicyUnavailable, make_policy
-    from smc_gym.rl import agents, deploy
+    from smc_gym.policies import agents
 
     env = gym.make("TwoLinkTracking-v0")
     with pytest.raises(PolicyUnavailable, match="no trained agent"):
         load_agent(tmp_path / "nothing-here", env)
-    monkeypatch.setattr(deploy, "AGENTS_DIR", tmp_path)
+    monkeypatch.setattr(agents, "AGENTS_DIR", tmp_path)
     names = agents.agent_names()
     assert set(names) == set(agent_config_names())  # the configs, no trained folder
     for name in names:
@@ -413,7 +412,7 @@ def test_an_existing_seed_folder_is_replaced_only_with_force(tmp_path, capsys, m
 
 
 def test_the_default_out_is_under_the_current_folder_not_the_shipped_agents(tmp_path, capsys, monkeypatch, tiny_sac):
-    import smc_gym.rl.deploy as deploy
+    import smc_gym.policies.agents as deploy
 
     shipped = tmp_path / "site-packages" / "smc_gym" / "agents"
     (shipped / "sac" / "seed-0").mkdir(parents=True)

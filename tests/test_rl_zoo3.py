@@ -94,7 +94,7 @@ def _same_actions(model_zip, stats, agent_dir, algo, seed, beta):
     from rl_zoo3 import ALGOS
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from smc_gym.rl.deploy import load_agent
+    from smc_gym.policies.agents import load_agent
 
     agent = load_agent(agent_dir, gym.make(ENV))
     assert agent.train_seed == seed
@@ -135,7 +135,7 @@ def test_shipped_agent_to_zoo_and_rl_zoo3_enjoy(tmp_path, monkeypatch, agent):
     from rl_zoo3 import ALGOS, create_test_env, get_saved_hyperparams
 
     from smc_gym.config_io import AGENTS_DIR
-    from smc_gym.rl.deploy import default_seed, load_agent, seed_dir
+    from smc_gym.policies.agents import default_seed, load_agent, seed_dir
     from smc_gym.rl.export import main as export
 
     import gymnasium as gym

@@ -14,7 +14,7 @@ reset with seed ``BASE + i``. Seeds per initial condition: ``--seeds`` when give
 (it overrides every scenario), else ``scenario.evaluation.seeds``, else :data:`DEFAULT_SEEDS`.
 
 A trained agent (a policy with a ``train_seed``) runs once per training seed found under
-``smc_gym.rl.deploy.AGENTS_DIR/<name>/seed-<k>/``: one job per (scenario, agent, training seed), each on
+``smc_gym.policies.agents.AGENTS_DIR/<name>/seed-<k>/``: one job per (scenario, agent, training seed), each on
 the same rows; :func:`smc_gym.leaderboard.run.run_all` merges them back into one result per agent. An
 agent runs with every training seed or not at all: its default seed missing or damaged, it is skipped with
 a notice; another seed damaged, or a ``seed-*`` entry that is not a seed (``seed-01``), is an EvalError
@@ -320,8 +320,8 @@ def _build(name: str, sc: Scenario, n: int, make_policy, train_seed: int | None 
 
 def _agent_folder(name: str) -> Path:
     """Where agent ``name``'s seed folders are: the folder itself when ``name`` is a path to one, else
-    ``smc_gym.rl.deploy.AGENTS_DIR/<name>`` (read at call time)."""
-    from ..rl import deploy
+    ``smc_gym.policies.agents.AGENTS_DIR/<name>`` (read at call time)."""
+    from ..policies import agents as deploy
 
     return Path(name) if Path(name).is_dir() else Path(deploy.AGENTS_DIR) / str(name)
 
@@ -331,7 +331,7 @@ def trained_seeds(name: str, default: int) -> tuple[int, ...]:
     it has no folder there (an agent deployed from elsewhere). An entry named ``seed-*`` that is not a
     seed (a non-canonical name such as ``seed-01``, a seed folder without agent.json) is an EvalError
     naming it: the agent runs with every training seed or not at all, never with a silent subset."""
-    from ..rl import deploy
+    from ..policies import agents as deploy
 
     folder = _agent_folder(name)
     seeds = deploy.agent_seeds(folder)

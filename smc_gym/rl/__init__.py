@@ -1,15 +1,16 @@
-"""Reinforcement learning on TwoLinkTracking-v0: training CLI, residual wrapper, SB3 glue, agents.
+"""Reinforcement learning on TwoLinkTracking-v0: training and hyperparameter search (the deployed agents are
+the policy family :mod:`smc_gym.policies.agents`, which needs neither this package nor torch).
 
 - :mod:`smc_gym.rl.algorithms`: :data:`ALGORITHMS`, the one table of RL algorithms (ppo, sac, td3)
 - :mod:`smc_gym.rl.config`: configs/agents/*.yaml -> :class:`AgentConfig` (frozen, validated)
 - :mod:`smc_gym.rl.residual`: :class:`ResidualWrapper` (a make_policy policy as the base of residual RL) and
   :class:`TrainingWrapper` (the training aids for your own SB3 script; also ``smc_gym.TrainingWrapper``)
-- :mod:`smc_gym.rl.observation`: the RL policy's input and the residual action (training and deploy alike)
-- :mod:`smc_gym.rl.actor`: the actor as safetensors + a numpy forward pass (no SB3, no pickle)
-- :mod:`smc_gym.rl.deploy`: agent folders (agents/<name>/seed-<k>/), :class:`AgentPolicy`, :func:`load_agent`
 - :mod:`smc_gym.rl.export`: ``python -m smc_gym.rl.export SRC DEST`` (an SB3 run folder -> a seed folder)
 - :mod:`smc_gym.rl.train`: ``python -m smc_gym.train`` (one seed, or ``--seeds 0,1,2`` in parallel)
-- :mod:`smc_gym.rl.agents`: the agents of configs/agents/ and agents/ as make_policy's agent family
+- :mod:`smc_gym.rl.search`: hyperparameter search spaces and trials (``smc-gym tune-agent``)
+- deployment, in :mod:`smc_gym.policies`: :mod:`~smc_gym.policies.observation` (the RL policy's input and the
+  residual action, training and deploy alike), :mod:`~smc_gym.policies.actor` (the actor as safetensors + a
+  numpy forward pass), :mod:`~smc_gym.policies.agents` (agent folders, :class:`AgentPolicy`, :func:`load_agent`)
 
 Training (one line; hyperparameters in configs/agents/<agent>.yaml, flags override them)::
 
@@ -25,7 +26,7 @@ Using a trained agent (SB3 predict contract; the residual agents run their base 
     env = gym.make("TwoLinkTracking-v0", scenario="light-arm")
     agent = make_policy("residual-sac", env)         # the default seed (agents/residual-sac/default_seed.txt)
     agent = make_policy("residual-sac", env, seed=1) # training seed 1; agent.train_seed == 1
-    # or smc_gym.rl.load_agent("agents/residual-sac/seed-1", env)
+    # or smc_gym.policies.agents.load_agent("agents/residual-sac/seed-1", env)
     action, state = agent.predict(obs, state, episode_start, deterministic=True)
 
 Design notes:
@@ -52,13 +53,5 @@ from .algorithms import ALGORITHMS, AlgoSpec, PPOParams, SACParams, TD3Params
 from .config import AgentConfig, PolicyKwargs, load_agent_config
 from .residual import ResidualWrapper, TrainingWrapper
 
-__all__ = ["ALGORITHMS", "AgentConfig", "AgentPolicy", "AgentUnavailable", "AlgoSpec", "PPOParams", "PolicyKwargs",
-           "ResidualWrapper", "SACParams", "TD3Params", "TrainingWrapper", "load_agent", "load_agent_config"]
-
-
-def __getattr__(name):
-    if name in ("load_agent", "AgentPolicy", "AgentUnavailable"):
-        from . import deploy
-
-        return getattr(deploy, name)
-    raise AttributeError(name)
+__all__ = ["ALGORITHMS", "AgentConfig", "AlgoSpec", "PPOParams", "PolicyKwargs", "ResidualWrapper", "SACParams",
+           "TD3Params", "TrainingWrapper", "load_agent_config"]

@@ -3,7 +3,8 @@
 An entry says everything train and deploy need about an algorithm: the stable-baselines3 class, the
 hyperparameter dataclass (same names and meaning as SB3's, every field checked finite and in range
 before SB3 sees it), and where the deterministic actor sits in the SB3 policy's ``state_dict`` (so that
-the actor can be exported to safetensors and run in numpy without SB3, see :mod:`smc_gym.rl.actor`).
+the actor can be exported to safetensors and run in numpy without SB3, see :mod:`smc_gym.policies.actor`:
+:func:`actor_from_state_dict`).
 Adding an algorithm = one entry here + a configs/agents/<name>.yaml.
 
 | algo | actor layers (state_dict keys)                 | output            | exploration noise              |
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..config_io import ConfigError
+from ..policies.actor import MlpActor
 
 
 def require(where: str, ok: bool, name: str, value: Any, allowed: str) -> None:
@@ -207,4 +209,49 @@ def algo_spec(name: str) -> AlgoSpec:
         raise ConfigError(f"algo={name!r}: unknown algorithm; allowed: {', '.join(ALGOS)}") from None
 
 
-__all__ = ["ALGORITHMS", "ALGOS", "AlgoSpec", "PPOParams", "SACParams", "TD3Params", "algo_spec"]
+def _linear_indices(state: dict[str, Any], prefix: str) -> list[int]:
+    """Sorted indices i with ``<prefix>.<i>.weight`` in ``state`` (the Linear layers of an nn.Sequential)."""
+    out = []
+    for key in state:
+        rest = key[len(prefix) + 1:] if key.startswith(prefix + ".") else ""
+        idx, _, leaf = rest.partition(".")
+        if leaf == "weight" and idx.isdigit():
+            out.append(int(idx))
+    return sorted(out)
+
+
+def actor_from_state_dict(algo: str, state: dict[str, Any], activation: str) -> MlpActor:
+    """The actor in SB3 policy ``state`` (tensors or arrays) of algorithm ``algo``, where its table entry says
+    it sits; a ValueError naming the missing key when the state is not an ``algo`` MlpPolicy (e.g. a model
+    of another algorithm)."""
+    import numpy as np
+
+    spec = algo_spec(algo)
+    state = {k: np.asarray(v.detach().cpu().numpy() if hasattr(v, "detach") else v) for k, v in state.items()}
+    hidden = _linear_indices(state, spec.actor_layers)
+    names = [f"{spec.actor_layers}.{i}" for i in hidden]
+    if spec.actor_head is not None:
+        names.append(spec.actor_head)
+    if len(names) < 2:
+        raise ValueError(f"not a {algo} MlpPolicy: no actor layers {spec.actor_layers}.<i>.weight")
+    missing = [f"{n}.{leaf}" for n in names for leaf in ("weight", "bias") if f"{n}.{leaf}" not in state]
+    if missing:
+        raise ValueError(f"not a {algo} MlpPolicy: {missing[0]} missing")
+    log_std = log_std_bias = None
+    if spec.log_std is not None:
+        key = f"{spec.log_std}.weight" if spec.log_std_linear else spec.log_std
+        if key not in state:
+            raise ValueError(f"not a {algo} MlpPolicy: {key} missing")
+        log_std = state[key]
+        log_std_bias = state.get(f"{spec.log_std}.bias") if spec.log_std_linear else None
+    return MlpActor(algo, activation, "tanh" if spec.squash else "clip", [state[f"{n}.weight"] for n in names],
+                    [state[f"{n}.bias"] for n in names], log_std, log_std_bias)
+
+
+def actor_from_model(model: Any, algo: str, activation: str) -> MlpActor:
+    """The actor of a live SB3 model (used by training to evaluate and to export)."""
+    return actor_from_state_dict(algo, model.policy.state_dict(), activation)
+
+
+__all__ = ["ALGORITHMS", "ALGOS", "AlgoSpec", "PPOParams", "SACParams", "TD3Params", "actor_from_model",
+           "actor_from_state_dict", "algo_spec"]

@@ -1,6 +1,6 @@
 """SB3 callbacks: a tqdm progress bar and the periodic tracking evaluation that keeps the best model.
 
-The evaluation runs the *deployed* agent (:class:`~smc_gym.rl.deploy.AgentPolicy`: the current
+The evaluation runs the *deployed* agent (:class:`~smc_gym.policies.agents.AgentPolicy`: the current
 network, a frozen copy of the normalization statistics and, for residual agents, a fresh base policy)
 for one deterministic episode of each evaluation scenario on the standard env, acting at every control
 period, and scores it like the evaluator: RMSE and AAE in degrees over info["tracking_error"] of every
@@ -26,8 +26,9 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from .config import AgentConfig
-from .actor import MlpActor
-from .deploy import AgentPolicy, DeploySpec, ObsNormalizer, write_deploy_files
+from ..policies.actor import MlpActor
+from ..policies.agents import AgentPolicy, DeploySpec, ObsNormalizer, write_deploy_files
+from .algorithms import actor_from_model
 
 
 def tracking_metrics(errors: np.ndarray) -> dict[str, float]:
@@ -160,7 +161,7 @@ class TrackingEvalCallback(BaseCallback):
         return ObsNormalizer.from_vecnormalize(self.vecnormalize) if self.vecnormalize is not None else None
 
     def _actor(self) -> MlpActor:
-        return MlpActor.from_model(self.model, self.config.algo, self.config.policy_kwargs.activation_fn)
+        return actor_from_model(self.model, self.config.algo, self.config.policy_kwargs.activation_fn)
 
     def policy_now(self, env: Any) -> AgentPolicy:
         """The deployed agent as it would be written now (numpy actor, frozen statistics, fresh base)."""

@@ -9,7 +9,7 @@ as the zoo run ``LOGS/<algo>/TwoLinkTracking-v0_<n>/`` that ``rl_zoo3.enjoy -f L
 SRC_DIR is a folder in the layout ``python -m smc_gym.train`` wrote before multi-seed agents (model.zip,
 vecnormalize.pkl, config.yaml, command.txt, seed.txt, versions.txt, learning_curve.csv/png,
 train_info.json); DEST_DIR is the agent folder (e.g. agents/sac): the run becomes DEST_DIR/seed-<k>/
-(k = the config's seed, or ``--seed``) with the deploy files of :mod:`smc_gym.rl.deploy` added
+(k = the config's seed, or ``--seed``) with the deploy files of :mod:`smc_gym.policies.agents` added
 (agent.json, actor.safetensors, normalization.json) and every SRC file copied beside them (command.txt
 with its ``--out`` set to DEST_DIR when that is relative, else dropped: no machine path is kept). DEST_DIR/
 default_seed.txt is written when it does not exist yet. When SRC_DIR already is DEST_DIR/seed-<k>, the
@@ -36,8 +36,8 @@ from typing import Any
 
 from ..config_io import ConfigError
 from ..provenance import retarget_command
-from .actor import MlpActor
-from .deploy import DEFAULT_SEED_FILE, DEPLOY_FILES, DeploySpec, ObsNormalizer, seed_dir, write_deploy_files
+from ..policies.agents import DEFAULT_SEED_FILE, DEPLOY_FILES, DeploySpec, ObsNormalizer, seed_dir, write_deploy_files
+from .algorithms import actor_from_state_dict
 
 #: the files of a run folder copied into the seed folder (those present)
 RUN_FILES = ("model.zip", "vecnormalize.pkl", "config.yaml", "command.txt", "seed.txt", "versions.txt",
@@ -117,7 +117,7 @@ def convert(src: Path, dest: Path, seed: int | None = None, name: str | None = N
         cfg = cfg.replace(seed=seed)
     spec = DeploySpec.from_config(cfg, name or dest.name)
     try:
-        actor = MlpActor.from_state_dict(cfg.algo, read_policy_state(src / "model.zip"), cfg.policy_kwargs.activation_fn)
+        actor = actor_from_state_dict(cfg.algo, read_policy_state(src / "model.zip"), cfg.policy_kwargs.activation_fn)
     except ValueError as exc:
         raise ConfigError(f"{src / 'model.zip'}: {exc}") from None
     if actor.obs_dim != spec.input_dim:

@@ -16,7 +16,7 @@ RL on a physically sensible torque range (tau_max is 1000 N m, the arm needs ten
 ``action_repeat`` (training only) holds a_rl for that many control periods; the base still acts at
 every period. The reward of a wrapper step is then the mean of the periods' rewards, and
 ``metadata["render_fps"]`` the env's divided by ``action_repeat`` (a video of one frame per wrapper
-step plays in real time). The deployed agent (:class:`smc_gym.rl.deploy.AgentPolicy`) acts at every period.
+step plays in real time). The deployed agent (:class:`smc_gym.policies.agents.AgentPolicy`) acts at every period.
 
 :class:`TrainingWrapper` (also ``smc_gym.TrainingWrapper``) is the public name of the training aids for
 your own SB3 or rl-zoo3 script: this wrapper with the shipped ``ppo``'s settings as defaults, a base
@@ -38,7 +38,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..envs.two_link_tracking import steps_per_second
-from .observation import OBSERVATIONS, combine, rl_observation
+from ..policies.observation import OBSERVATIONS, combine, rl_observation
 
 
 class PredictPolicy(Protocol):

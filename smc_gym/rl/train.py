@@ -23,7 +23,7 @@ a checkout is a deliberate ``--force``). The run reads top to bottom:
 4. the SB3 algorithm learns with a progress bar and the tracking evaluation (RMSE/AAE on the full
    scenarios, deployed agent), which saves the best model as it goes; TensorBoard when installed;
 5. the seed folder, built in a temporary folder: the deploy files (agent.json, actor.safetensors,
-   normalization.json; see :mod:`smc_gym.rl.deploy`), model.zip and vecnormalize.pkl (continued
+   normalization.json; see :mod:`smc_gym.policies.agents`), model.zip and vecnormalize.pkl (continued
    training only), config.yaml (resolved), command.txt, seed.txt, versions.txt, learning_curve.csv,
    learning_curve.png, train_info.json (budget, wall time, best metrics); then installed as
    ``<out>/seed-<k>`` through :class:`smc_gym.output.OutputSet` (tool ``train``, the seed folder one
@@ -137,7 +137,7 @@ def resolve(args: argparse.Namespace) -> AgentConfig:
         cfg = cfg.replace(**changes)
     if cfg.residual:
         from ..policies import policy_names
-        from .agents import agent_names
+        from ..policies.agents import agent_names
 
         known = policy_names()
         if cfg.residual not in known:
@@ -377,7 +377,7 @@ def install_seed_files(files: dict[str, bytes], out: Path, seed: int, write_defa
     """Install the seed folder ``files`` ({relative name: bytes}) as ``out/seed-<seed>`` in one step (an
     :class:`~smc_gym.output.OutputSet` unit); ``default_seed.txt`` = seed when missing and
     ``write_default``; an existing seed folder is replaced only if ``force``. Returns the seed folder."""
-    from .deploy import DEFAULT_SEED_FILE, seed_dir
+    from ..policies.agents import DEFAULT_SEED_FILE, seed_dir
 
     target = seed_dir(out, seed)
     with OutputSet(out, tool="train", targets=[f"{target.name}/"], units=[target.name], manifest=False) as o:
@@ -463,7 +463,7 @@ def run(argv: Sequence[str] | None = None) -> list[Path]:
     """Parse, train and install the seed folders; returns their paths. Raises ConfigError/OutputError on
     bad input (before anything is trained or written) and RunFailed/WorkerDied when a seed fails."""
     from ..parallel import run_tasks
-    from .deploy import seed_dir
+    from ..policies.agents import seed_dir
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)

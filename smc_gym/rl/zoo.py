@@ -33,7 +33,7 @@ from ..config_io import ConfigError
 TRAINING_WRAPPERS = ("smc_gym.TrainingWrapper", "smc_gym.rl.TrainingWrapper", "smc_gym.rl.residual.TrainingWrapper",
                      "smc_gym.rl.ResidualWrapper", "smc_gym.rl.residual.ResidualWrapper")
 CLIP_REWARD = "gymnasium.wrappers.ClipReward"
-#: torch.nn activation class names -> smc_gym.rl.actor.ACTIVATIONS keys
+#: torch.nn activation class names -> smc_gym.policies.actor.ACTIVATIONS keys
 ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu"}
 WRAPPER_KEYS = ("base", "beta", "action_repeat", "reward_clip", "include_base_action", "observation")
 

@@ -1,16 +1,18 @@
 """A trained agent's actor as plain arrays: numpy forward pass, safetensors file, no SB3 and no pickle.
 
-:meth:`MlpActor.from_state_dict` cuts the actor out of an SB3 policy's ``state_dict`` (the layout of
-each algorithm comes from :data:`smc_gym.rl.algorithms.ALGORITHMS`); :meth:`MlpActor.save` writes its
-tensors to ``actor.safetensors`` and returns the JSON-able architecture; :meth:`MlpActor.load` reads
-them back with the architecture checked against the tensors. The forward pass is
+The actor describes itself (:meth:`MlpActor.architecture`, stored in agent.json): its layers, activation,
+output and exploration noise, so deploying needs no algorithm table (training cuts the actor out of an
+SB3 policy with :func:`smc_gym.rl.algorithms.actor_from_state_dict`). :meth:`MlpActor.save` writes its
+tensors to ``actor.safetensors`` and returns the JSON-able architecture; :meth:`MlpActor.load` reads them
+back with the architecture checked against the tensors. The forward pass is
 
     h_0 = x (float32);  h_{i+1} = act(W_i h_i + b_i);  y = W_head h_n + b_head
-    action = tanh(y) (SAC, TD3)  or  clip(y, -1, 1) (PPO)      (deterministic: SB3's mean action)
+    action = tanh(y) (output "tanh": SAC, TD3)  or  clip(y, -1, 1) (output "clip": PPO)   (deterministic: SB3's mean action)
 
-and with ``deterministic=False`` the SB3 sampling: PPO y + exp(log_std) N(0, 1) then clipped; SAC
-tanh(y + exp(clip(W_std h_n + b_std, -20, 2)) N(0, 1)); TD3 is deterministic either way (as SB3's).
-It equals SB3's ``predict`` on the same input to float32 rounding (tested to 1e-6).
+and with ``deterministic=False`` the SB3 sampling: a state-independent log std (PPO) y + exp(log_std) N(0, 1)
+then the output; a state-dependent one (SAC) tanh(y + exp(clip(W_std h_n + b_std, -20, 2)) N(0, 1)); no
+noise (TD3) is deterministic either way (as SB3's). It equals SB3's ``predict`` on the same input to
+float32 rounding (tested to 1e-6).
 """
 from __future__ import annotations
 
@@ -22,7 +24,6 @@ from typing import Any
 import numpy as np
 
 from ..errors import PolicyUnavailable
-from .algorithms import ALGORITHMS, algo_spec
 
 #: activations by config name (smc_gym.rl.config.ACTIVATIONS); LeakyReLU with torch's slope 0.01
 ACTIVATIONS = {
@@ -33,22 +34,13 @@ ACTIVATIONS = {
 }
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  #: SAC's clamp of the state-dependent log std (SB3's constants)
 ACTOR_FILE = "actor.safetensors"
+OUTPUTS = ("tanh", "clip")  #: the action from the head y: tanh(y), or clip(y, -1, 1)
+NOISES = ("none", "state_independent", "state_dependent")  #: the exploration noise of a sampled action
 
 
 class AgentUnavailable(PolicyUnavailable):
     """An agent's deploy files are missing, truncated, corrupt or inconsistent (one-line message); a
     :class:`~smc_gym.errors.PolicyUnavailable`, so the evaluator skips that agent with a notice."""
-
-
-def _linear_indices(state: dict[str, Any], prefix: str) -> list[int]:
-    """Sorted indices i with ``<prefix>.<i>.weight`` in ``state`` (the Linear layers of an nn.Sequential)."""
-    out = []
-    for key in state:
-        rest = key[len(prefix) + 1:] if key.startswith(prefix + ".") else ""
-        idx, _, leaf = rest.partition(".")
-        if leaf == "weight" and idx.isdigit():
-            out.append(int(idx))
-    return sorted(out)
 
 
 @dataclass
@@ -58,51 +50,22 @@ class MlpActor:
     ``weights[i]`` is (out, in) like torch's nn.Linear; the last pair is the head.
     """
 
-    algo: str
+    algo: str  #: the algorithm it was trained with (a label: the arrays say how it acts)
     activation: str  #: a key of ACTIVATIONS
+    output: str  #: a key of OUTPUTS: "tanh" (SAC, TD3) or "clip" (PPO)
     weights: list[np.ndarray]
     biases: list[np.ndarray]
-    log_std: np.ndarray | None = None  #: PPO: (act_dim,); SAC: (act_dim, hidden) weight
-    log_std_bias: np.ndarray | None = None  #: SAC: (act_dim,)
+    log_std: np.ndarray | None = None  #: state-independent (PPO): (act_dim,); state-dependent (SAC): (act_dim, hidden)
+    log_std_bias: np.ndarray | None = None  #: state-dependent (SAC): (act_dim,)
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation {self.activation!r}: allowed {', '.join(ACTIVATIONS)}")
-        algo_spec(self.algo)
+        if self.output not in OUTPUTS:
+            raise ValueError(f"output {self.output!r}: allowed {', '.join(OUTPUTS)}")
         self.weights = [np.ascontiguousarray(w, np.float32) for w in self.weights]
         self.biases = [np.ascontiguousarray(b, np.float32) for b in self.biases]
         self._wt = [w.T.copy() for w in self.weights]  # (in, out) for x @ W^T
-
-    # --- construction ------------------------------------------------------------------------------
-    @classmethod
-    def from_state_dict(cls, algo: str, state: dict[str, Any], activation: str) -> MlpActor:
-        """The actor in SB3 policy ``state`` (tensors or arrays) of algorithm ``algo``; a ValueError naming
-        the missing key when the state is not an ``algo`` MlpPolicy (e.g. a model of another algorithm)."""
-        spec = algo_spec(algo)
-        state = {k: np.asarray(v.detach().cpu().numpy() if hasattr(v, "detach") else v) for k, v in state.items()}
-        hidden = _linear_indices(state, spec.actor_layers)
-        names = [f"{spec.actor_layers}.{i}" for i in hidden]
-        if spec.actor_head is not None:
-            names.append(spec.actor_head)
-        if len(names) < 2:
-            raise ValueError(f"not a {algo} MlpPolicy: no actor layers {spec.actor_layers}.<i>.weight")
-        missing = [f"{n}.{leaf}" for n in names for leaf in ("weight", "bias") if f"{n}.{leaf}" not in state]
-        if missing:
-            raise ValueError(f"not a {algo} MlpPolicy: {missing[0]} missing")
-        log_std = log_std_bias = None
-        if spec.log_std is not None:
-            key = f"{spec.log_std}.weight" if spec.log_std_linear else spec.log_std
-            if key not in state:
-                raise ValueError(f"not a {algo} MlpPolicy: {key} missing")
-            log_std = state[key]
-            log_std_bias = state.get(f"{spec.log_std}.bias") if spec.log_std_linear else None
-        return cls(algo, activation, [state[f"{n}.weight"] for n in names], [state[f"{n}.bias"] for n in names],
-                   log_std, log_std_bias)
-
-    @classmethod
-    def from_model(cls, model: Any, algo: str, activation: str) -> MlpActor:
-        """The actor of a live SB3 model (used by training to evaluate and to export)."""
-        return cls.from_state_dict(algo, model.policy.state_dict(), activation)
 
     # --- shape ---------------------------------------------------------------------------------------
     @property
@@ -119,11 +82,15 @@ class MlpActor:
 
     def architecture(self) -> dict[str, Any]:
         """JSON-able description (what :meth:`load` checks the tensors against)."""
-        spec = ALGORITHMS[self.algo]
         return {"algo": self.algo, "obs_dim": self.obs_dim, "act_dim": self.act_dim, "net_arch": self.hidden,
-                "activation": self.activation, "output": "tanh" if spec.squash else "clip",
-                "noise": "none" if self.log_std is None else ("state_dependent" if spec.log_std_linear
-                                                              else "state_independent")}
+                "activation": self.activation, "output": self.output, "noise": self.noise}
+
+    @property
+    def noise(self) -> str:
+        """The exploration noise, a key of NOISES."""
+        if self.log_std is None:
+            return "none"
+        return "state_dependent" if self.log_std_bias is not None else "state_independent"
 
     # --- forward -------------------------------------------------------------------------------------
     def __call__(self, x: np.ndarray, deterministic: bool = True, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -133,15 +100,14 @@ class MlpActor:
         for wt, b in zip(self._wt[:-1], self.biases[:-1], strict=True):
             h = act(h @ wt + b).astype(np.float32)
         y = h @ self._wt[-1] + self.biases[-1]
-        spec = ALGORITHMS[self.algo]
         if not deterministic and self.log_std is not None:
             rng = rng if rng is not None else np.random.default_rng()
-            if spec.log_std_linear:
+            if self.log_std_bias is not None:
                 ls = np.clip(h @ self.log_std.T + self.log_std_bias, LOG_STD_MIN, LOG_STD_MAX)
             else:
                 ls = self.log_std
             y = y + np.exp(ls) * rng.standard_normal(y.shape).astype(np.float32)
-        return (np.tanh(y) if spec.squash else np.clip(y, -1.0, 1.0)).astype(np.float32)
+        return (np.tanh(y) if self.output == "tanh" else np.clip(y, -1.0, 1.0)).astype(np.float32)
 
     # --- files ---------------------------------------------------------------------------------------
     def tensors(self) -> dict[str, np.ndarray]:
@@ -182,13 +148,15 @@ class MlpActor:
     @classmethod
     def _from_tensors(cls, t: dict[str, np.ndarray], arch: dict[str, Any]) -> MlpActor:
         algo, sizes = arch["algo"], [int(arch["obs_dim"]), *map(int, arch["net_arch"]), int(arch["act_dim"])]
-        spec = algo_spec(algo)
+        noise = arch.get("noise", "none")
+        if noise not in NOISES:
+            raise ValueError(f"noise {noise!r}: allowed {', '.join(NOISES)}")
         weights = [t[f"layers.{i}.weight"] for i in range(len(sizes) - 1)]
         biases = [t[f"layers.{i}.bias"] for i in range(len(sizes) - 1)]
         expected = {f"layers.{i}.{leaf}" for i in range(len(sizes) - 1) for leaf in ("weight", "bias")}
         log_std = log_std_bias = None
-        if spec.log_std is not None and arch.get("noise", "none") != "none":
-            if spec.log_std_linear:
+        if noise != "none":
+            if noise == "state_dependent":
                 log_std, log_std_bias = t["log_std.weight"], t["log_std.bias"]
                 expected |= {"log_std.weight", "log_std.bias"}
                 if log_std.shape != (sizes[-1], sizes[-2]) or log_std_bias.shape != (sizes[-1],):
@@ -207,7 +175,7 @@ class MlpActor:
         for name, a in t.items():
             if a.dtype != np.float32 or not np.all(np.isfinite(a)):
                 raise ValueError(f"{name} is not finite float32")
-        return cls(algo, arch["activation"], weights, biases, log_std, log_std_bias)
+        return cls(algo, arch["activation"], arch["output"], weights, biases, log_std, log_std_bias)
 
 
-__all__ = ["ACTIVATIONS", "ACTOR_FILE", "AgentUnavailable", "MlpActor"]
+__all__ = ["ACTIVATIONS", "ACTOR_FILE", "NOISES", "OUTPUTS", "AgentUnavailable", "MlpActor"]

@@ -1,4 +1,10 @@
-"""Trained agents as fixed policies with the stable-baselines3 ``predict`` contract, read without pickle.
+"""The trained RL agents as a policy family: agent folders read without pickle, numpy and safetensors only.
+
+The agent names are found, not listed: every configs/agents/<name>.yaml and every folder
+agents/<name>/ holding trained seeds (:func:`agent_names`, :data:`AGENTS_DIR`). ``make_policy(name, env)``
+deploys the agent's default training seed, ``make_policy(name, env, seed=k)`` seed k (:func:`make_agent`,
+with make_policy handed down as the builder of a residual agent's base); a name whose folder holds no
+trained seed raises :class:`~smc_gym.policies.actor.AgentUnavailable` (a PolicyUnavailable).
 
 Folder layout (written by ``python -m smc_gym.train``, or converted from an SB3 run folder by
 ``python -m smc_gym.rl.export``)::
@@ -24,7 +30,7 @@ seed folder into an :class:`AgentPolicy` that acts on the *standard* env at ever
 The state returned by ``predict`` is the base policy's state (for the SMCs v_hat, (n_envs, 3, 2)),
 None for pure RL: the agent itself keeps no episode memory. A folder whose files are missing,
 truncated, corrupt or inconsistent (a residual base that is a path, the agent itself or a cycle of
-agents) raises :class:`~smc_gym.rl.actor.AgentUnavailable` (a :class:`~smc_gym.policies.PolicyUnavailable`):
+agents) raises :class:`~smc_gym.policies.actor.AgentUnavailable` (a :class:`~smc_gym.policies.PolicyUnavailable`):
 the evaluator skips that agent with a one-line notice when its default seed cannot be deployed, and
 refuses the run with one line when another of its seeds cannot (or a ``seed-*`` entry is not a seed:
 :func:`seed_folder_problems`), so that an agent's mean is never over a silent subset of its seeds.
@@ -37,6 +43,7 @@ import math
 import os
 import re
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -44,9 +51,9 @@ import numpy as np
 from gymnasium import spaces
 
 from ..config_io import AGENTS_DIR as _AGENTS_DIR
-from ..control.base import BasePolicy
+from ..config_io import ConfigError, config_names
+from .base import BasePolicy
 from .actor import ACTOR_FILE, AgentUnavailable, MlpActor
-from .algorithms import ALGOS
 from .observation import OBSERVATIONS, combine, rl_observation
 
 #: Where ``make_policy(<agent name>, env)`` looks for agents/<name>/: SMC_GYM_AGENTS_DIR, the checkout's
@@ -114,7 +121,7 @@ class DeploySpec:
     residual: str | None  #: base policy name for make_policy, None = pure RL
     beta: float  #: a = clip(a_base + beta a_rl)
     include_base_action: bool  #: the RL input ends with the base's action
-    observation: str  #: a key of smc_gym.rl.residual.OBSERVATIONS
+    observation: str  #: a key of smc_gym.policies.observation.OBSERVATIONS
     normalize: bool  #: normalization.json applies to the RL input
     train_seed: int
 
@@ -127,7 +134,7 @@ class DeploySpec:
     @classmethod
     def from_json(cls, d: Any) -> DeploySpec:
         ok = (isinstance(d, dict) and set(d) == set(cls.__dataclass_fields__)
-              and isinstance(d["name"], str) and d["algo"] in ALGOS
+              and isinstance(d["name"], str) and isinstance(d["algo"], str) and d["algo"]
               and (d["residual"] is None or (isinstance(d["residual"], str) and d["residual"]))
               and isinstance(d["beta"], (int, float)) and 0 <= d["beta"] <= 1
               and isinstance(d["include_base_action"], bool) and d["observation"] in OBSERVATIONS
@@ -262,8 +269,6 @@ def default_seed(agent_dir: str | os.PathLike) -> int | None:
 def resolve_seed_folder(path: str | os.PathLike, seed: int | None = None, where: str = "agent") -> Path:
     """The seed folder to deploy: ``path`` itself when it holds agent.json (a seed folder), else
     ``path/seed-<seed>`` (default: :func:`default_seed`)."""
-    from ..config_io import ConfigError
-
     path = Path(path)
     if (path / CARD_FILE).is_file():
         return path
@@ -370,8 +375,6 @@ def load_agent(path: str | os.PathLike, env: Any, name: str | None = None, seed:
     ``overrides``: ``beta`` (float) only, e.g. beta=0 to run the bare base. ``make_base(name, env)``
     builds a residual agent's base (default: a controller config by name; make_policy passes itself).
     """
-    from ..config_io import ConfigError
-
     where = f"agent {name or Path(path).name!r}"
     unknown = set(overrides) - {"beta"}
     if unknown:
@@ -391,6 +394,30 @@ def load_agent(path: str | os.PathLike, env: Any, name: str | None = None, seed:
     return AgentPolicy(actor, spec, base=base, normalizer=normalizer, name=name or spec.name, train_seed=spec.train_seed)
 
 
-__all__ = ["AGENTS_DIR", "AgentPolicy", "AgentUnavailable", "DeploySpec", "ObsNormalizer", "agent_seeds",
-           "default_seed", "load_agent", "read_deploy_files", "resolve_seed_folder", "seed_dir", "seed_folder_problems",
-           "write_deploy_files"]
+# --- the family ----------------------------------------------------------------------------------
+def agent_names() -> list[str]:
+    """Names of the agent configs (configs/agents/) and of the agent folders (agents/) holding a seed folder
+    (``seed-*``, even a damaged one: deploying it then says what is wrong), sorted."""
+    names = set(config_names("agents"))
+    if AGENTS_DIR.is_dir():
+        names |= {p.name for p in AGENTS_DIR.iterdir()
+                  if p.is_dir() and not p.name.startswith(".")
+                  and (agent_seeds(p) or seed_folder_problems(p))}  # the latter: skipped, with why
+    return sorted(names)
+
+
+def make_agent(name: str, env: Any, seed: int | None = None, make_base: Any = None, **overrides: Any) -> AgentPolicy:
+    """Agent ``name`` deployed for ``env``: its default training seed, or ``seed``; ``make_base`` as
+    :func:`load_agent`'s."""
+    return load_agent(AGENTS_DIR / name, env, name=name, seed=seed, make_base=make_base, **overrides)
+
+
+#: the shipped agents' entry-point factories (pyproject.toml [project.entry-points."smc_gym.policies"])
+ppo = partial(make_agent, "ppo")
+sac = partial(make_agent, "sac")
+residual_sac = partial(make_agent, "residual-sac")
+td3 = partial(make_agent, "td3")
+
+__all__ = ["AGENTS_DIR", "AgentPolicy", "AgentUnavailable", "DeploySpec", "ObsNormalizer", "agent_names", "agent_seeds",
+           "default_seed", "load_agent", "make_agent", "ppo", "read_deploy_files", "residual_sac", "resolve_seed_folder",
+           "sac", "seed_dir", "seed_folder_problems", "td3", "write_deploy_files"]

@@ -1,5 +1,12 @@
 r"""Policies with the stable-baselines3 ``predict`` interface, and the one registry that names them.
 
+The bottom layer of the policies: :mod:`smc_gym.policies.base` (the predict contract), this registry,
+and the trained agents' family (:mod:`smc_gym.policies.agents`, :mod:`~smc_gym.policies.actor`,
+:mod:`~smc_gym.policies.observation`), which needs only numpy and safetensors (never torch or
+stable-baselines3). The controller families (:mod:`smc_gym.control`) build on the contract; the
+registry reaches them only from inside its functions, so importing this package imports no controller
+module and nothing of :mod:`smc_gym.rl` (tests/test_layers.py).
+
 ``make_policy(name, env, **overrides)`` returns an object with
 
     predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)
@@ -16,7 +23,7 @@ Names, looked up in this order:
    controller YAML: the YAML's ``family:`` (default ``smc``) picks the policy type
    (:mod:`smc_gym.control.registry`);
 4. the trained agents (configs/agents/, agents/<name>/), and a path to an agent folder or a seed folder
-   (:func:`smc_gym.rl.deploy.load_agent`).
+   (:func:`smc_gym.policies.agents.load_agent`).
 
 Built-in names win: an entry point of another package named like one of the project's own policies (its
 entry points, controller configs and agents) is ignored with one :class:`PluginWarning` line naming it.
@@ -71,18 +78,34 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, Protocol
 
-from smc_gym.control import controller_names
-from smc_gym.control.base import BasePolicy, ConfiguredPolicy, TorquePolicy
-from smc_gym.control.env_access import env_attribute
-from smc_gym.control.registry import make_controller_policy, split_row_overrides
 from smc_gym.errors import PolicyUnavailable  # re-exported: the registry's error
-from smc_gym.control.smc_policy import SMCPolicy
+
+from .base import BasePolicy
 
 __all__ = [
     "ENTRY_POINT_GROUP", "BasePolicy", "ConfiguredPolicy", "PluginWarning", "PolicyUnavailable", "SMCPolicy",
     "TorquePolicy", "env_attribute", "make_policy", "plugin_errors", "policy_names", "register_policy",
     "reload_plugins", "split_row_overrides",
 ]
+
+#: names re-exported from the controller families, imported on first use (the registry stays below them)
+_CONTROL_EXPORTS = {"ConfiguredPolicy": "base", "TorquePolicy": "base", "SMCPolicy": "smc_policy",
+                    "env_attribute": "env_access", "split_row_overrides": "registry"}
+
+
+def __getattr__(name: str):
+    if name in _CONTROL_EXPORTS:
+        from importlib import import_module
+
+        return getattr(import_module(f"smc_gym.control.{_CONTROL_EXPORTS[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _controller_names() -> list[str]:
+    from smc_gym.control.registry import controller_names
+
+    return controller_names()
+
 
 #: the entry-point group of policy plugins: name = policy name, value = factory(env, **overrides) -> policy
 ENTRY_POINT_GROUP = "smc_gym.policies"
@@ -109,7 +132,7 @@ def _plugins() -> dict[str, Callable[..., Policy]]:
         _PLUGIN_ERRORS.clear()
         found: dict[str, Callable[..., Policy]] = {}
         eps = list(entry_points(group=ENTRY_POINT_GROUP))
-        builtin = {ep.name for ep in eps if _own(ep)} | set(controller_names()) | set(_agent_names())
+        builtin = {ep.name for ep in eps if _own(ep)} | set(_controller_names()) | set(_agent_names())
         for ep in eps:
             where = f"{ep.value}" + (f" from {ep.dist.name}" if getattr(ep, "dist", None) is not None else "")
             if ep.name in found:
@@ -162,21 +185,21 @@ def register_policy(name: str, factory: Callable[..., Policy], *, overwrite: boo
         raise ValueError(f"policy name must be a non-empty string, got {name!r}")
     if not callable(factory):
         raise TypeError(f"factory for policy {name!r} must be callable, got {factory!r}")
-    if not overwrite and (name in _REGISTRY or name in controller_names()):
+    if not overwrite and (name in _REGISTRY or name in _controller_names()):
         raise ValueError(f"policy {name!r} is already defined; pass overwrite=True to replace it")
     _REGISTRY[name] = factory
 
 
 def _agent_names() -> list[str]:
     """The trained agents (configs/agents/ and agents/ folders; no torch import): the project's agent family."""
-    from .rl.agents import agent_names
+    from .agents import agent_names
 
     return agent_names()
 
 
 def policy_names() -> list[str]:
     """All known policy names: registered, from entry points, the controller configs and the agents, sorted."""
-    return sorted(set(_REGISTRY) | set(_plugins()) | set(controller_names()) | set(_agent_names()))
+    return sorted(set(_REGISTRY) | set(_plugins()) | set(_controller_names()) | set(_agent_names()))
 
 
 def make_policy(name: str | os.PathLike, env, **overrides: Any) -> Policy:
@@ -193,14 +216,16 @@ def make_policy(name: str | os.PathLike, env, **overrides: Any) -> Policy:
     agents = _agent_names()
     if key in plugins and key not in agents:  # the own agents' entry points: below, with their base builder
         return plugins[key](env, **overrides)
-    if key in controller_names() or (Path(key).suffix in (".yaml", ".yml")):
+    if key in _controller_names() or (Path(key).suffix in (".yaml", ".yml")):
+        from smc_gym.control.registry import make_controller_policy
+
         return make_controller_policy(key, env, **overrides)
     if key in agents:  # a residual agent's base may be any policy: make_policy builds it
-        from .rl.agents import make_agent
+        from .agents import make_agent
 
         return make_agent(key, env, make_base=make_policy, **overrides)
     if Path(key).is_dir():  # an agent folder (seed-<k>/ inside) or a seed folder, by path
-        from .rl.deploy import load_agent
+        from .agents import load_agent
 
         return load_agent(key, env, name=key, make_base=make_policy, **overrides)
     if key in _PLUGIN_ERRORS:

@@ -1,5 +1,5 @@
 """The RL policy's input and the residual action, shared by the training wrappers
-(:mod:`smc_gym.rl.residual`) and the deployed agent (:mod:`smc_gym.rl.deploy`), which needs no more.
+(:mod:`smc_gym.rl.residual`) and the deployed agent (:mod:`smc_gym.policies.agents`), which needs no more.
 
 | symbol  | meaning                                                   |
 |---------|-----------------------------------------------------------|
