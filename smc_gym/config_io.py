@@ -3,10 +3,13 @@
 Library code takes typed objects; only the CLIs and loaders call this module. Every problem is a
 :class:`ConfigError` whose message is one line naming the file or field, the value and what is allowed.
 
-The value gate (:func:`from_mapping`): every number must be finite (a field opts in to ``inf`` with
-``field(metadata={"allow_inf": True})``), integers stay within int64, and a field may declare its
-physically meaningful range with :func:`bounded` (``field(default=1e-3, metadata=bounded(0, 1, "s",
-lo_open=True))``); the range applies to a number or to each number of a tuple.
+The value gate: every number must be finite (a field opts in to ``inf`` with ``bounded(...,
+allow_inf=True)``), integers stay within int64, and every numeric field declares its physically
+meaningful range where it is defined, with :func:`bounded` (``field(default=1e-3, metadata=bounded(0,
+0.1, "s", lo_open=True))``); the range applies to a number or to each number of a tuple. The one gate
+applies it twice: :func:`from_mapping` before a config is built from YAML or overrides, and
+:func:`check_bounds` in the ``__post_init__`` of a config built in code. Constraints that couple fields
+(t_off > t_on, p1 p2 > p3^2) stay in the class's ``__post_init__``, after the ranges.
 
 The loader (:func:`load_yaml`) refuses, each as one line: a file over :data:`MAX_YAML_BYTES`, bytes that
 are not UTF-8, nesting deeper than :data:`MAX_YAML_DEPTH`, more than :data:`MAX_YAML_NODES` nodes once
@@ -180,14 +183,42 @@ def config_names(kind: str) -> list[str]:
 
 
 def bounded(lo: float | None = None, hi: float | None = None, unit: str = "", *, lo_open: bool = False,
-            hi_open: bool = False, allow_inf: bool = False) -> dict[str, Any]:
-    """Field metadata stating a range: ``lo <= value <= hi`` (``<`` where open; None: unbounded), in ``unit``."""
+            hi_open: bool = False, allow_inf: bool = False, note: str = "") -> dict[str, Any]:
+    """Field metadata stating a range: ``lo <= value <= hi`` (``<`` where open; None: unbounded), in ``unit``;
+    ``note`` says where the bound comes from (``"Eq. 15"``), quoted in the error."""
     meta: dict[str, Any] = {"range": (lo, hi), "unit": unit}
     if lo_open or hi_open:
         meta["open"] = (lo_open, hi_open)
     if allow_inf:
         meta["allow_inf"] = True
+    if note:
+        meta["note"] = note
     return meta
+
+
+def field_range(cls: type, name: str) -> tuple[float | None, float | None]:
+    """The declared (lo, hi) of field ``name`` of dataclass ``cls`` (KeyError when it declares none)."""
+    return {f.name: f for f in dataclasses.fields(cls)}[name].metadata["range"]
+
+
+def check_bounds(obj: Any, where: str = "") -> None:
+    """The value gate on a built config: every field of dataclass ``obj`` with a declared range (a number,
+    or each number of a tuple) is finite (unless it opts in to inf) and inside the range; a ConfigError
+    ``<where>.<field>: <value> is out of range; allowed: <range>`` otherwise. A nested config checks itself
+    (its own ``__post_init__``)."""
+    prefix = f"{where}." if where else ""
+    for f in dataclasses.fields(obj):
+        if "range" not in f.metadata:
+            continue
+        value = getattr(obj, f.name)
+        for x in _numbers(value):
+            if isinstance(x, float) and (math.isnan(x) or (math.isinf(x) and not f.metadata.get("allow_inf"))):
+                raise ConfigError(f"{prefix}{f.name}: expected a finite number, got {_show_value(value)}")
+        _check_range(value, f.metadata, f"{prefix}{f.name}")
+
+
+def _show_value(value: Any) -> str:
+    return repr(list(value)) if isinstance(value, tuple) else repr(value)
 
 
 def _describe_range(name: str, meta: Mapping[str, Any]) -> str:
@@ -199,7 +230,8 @@ def _describe_range(name: str, meta: Mapping[str, Any]) -> str:
     if hi is not None:
         text = f"{text} {'<' if hi_open else '<='} {hi:g}"
     unit = meta.get("unit")
-    return f"{text} [{unit}]" if unit else text
+    text = f"{text} [{unit}]" if unit else text
+    return f"{text} ({meta['note']})" if meta.get("note") else text
 
 
 def _in_range(value: float, meta: Mapping[str, Any]) -> bool:
@@ -216,7 +248,7 @@ def _numbers(value: Any) -> list[float]:
         return []
     if isinstance(value, (int, float)):
         return [value]
-    if isinstance(value, tuple):
+    if isinstance(value, (tuple, list)):
         return [x for v in value for x in _numbers(v)]
     return []
 
@@ -226,7 +258,7 @@ def _check_range(value: Any, meta: Mapping[str, Any], where: str) -> None:
         return
     for x in _numbers(value):
         if not _in_range(x, meta):
-            shown = value if isinstance(value, (int, float)) else f"{x!r} in {list(value)!r}"
+            shown = repr(value) if isinstance(value, (int, float)) else f"{x!r} in {list(value)!r}"
             raise ConfigError(f"{where}: {shown} is out of range; allowed: {_describe_range(where.rsplit('.', 1)[-1], meta)}")
 
 

@@ -23,11 +23,11 @@ the vector env draw the same numbers for the same seed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config_io import ConfigError
+from .config_io import ConfigError, bounded, check_bounds
 
 NOISE_BLOCK = 1000  #: steps of noise drawn at once, shape (NOISE_BLOCK, 4): q1, q2, dq1, dq2
 
@@ -37,44 +37,40 @@ TWO_PI = 2.0 * math.pi
 
 @dataclass(frozen=True)
 class DisturbanceConfig:
-    """Which tau_d(t) acts on the joints; fields not used by ``kind`` are ignored."""
+    """Which tau_d(t) acts on the joints; fields not used by ``kind`` are ignored (their ranges still hold)."""
 
     kind: str = "paper"
-    bias: Pair = (1.0, 1.0)  #: [N m] paper: constant part
-    amplitude: Pair = (2.0, 2.0)  #: [N m] paper / random: sine amplitude (random: its upper bound)
-    frequency: Pair = (1.0, 1.0)  #: [Hz] paper: sine frequency
-    magnitude: Pair = (5.0, 5.0)  #: [N m] step: level while on
-    t_on: float = 1.0  #: [s] step: switch-on time
-    t_off: float | None = None  #: [s] step: switch-off time (None: never)
-    n_components: int = 3  #: random: sines per joint
-    max_frequency: float = 2.0  #: [Hz] random: upper bound of the frequencies
+    bias: Pair = field(default=(1.0, 1.0), metadata=bounded(-1e6, 1e6, "N m"))  #: paper: constant part
+    #: paper / random: sine amplitude (random: its upper bound, >= 0)
+    amplitude: Pair = field(default=(2.0, 2.0), metadata=bounded(-1e6, 1e6, "N m"))
+    frequency: Pair = field(default=(1.0, 1.0), metadata=bounded(0.0, 1e3, "Hz"))  #: paper: sine frequency
+    magnitude: Pair = field(default=(5.0, 5.0), metadata=bounded(-1e6, 1e6, "N m"))  #: step: level while on
+    t_on: float = field(default=1.0, metadata=bounded(0.0, 1e5, "s"))  #: step: switch-on time
+    #: step: switch-off time (None: never), > t_on
+    t_off: float | None = field(default=None, metadata=bounded(0.0, 1e5, "s"))
+    n_components: int = field(default=3, metadata=bounded(1, 64, "sines"))  #: random: sines per joint
+    #: random: upper bound of the frequencies
+    max_frequency: float = field(default=2.0, metadata=bounded(0.0, 1e3, "Hz", lo_open=True))
 
     def __post_init__(self) -> None:
         if self.kind not in DISTURBANCE_KINDS:
             raise ConfigError(f"disturbance.kind={self.kind!r}: allowed: {', '.join(DISTURBANCE_KINDS)}")
+        check_bounds(self, "disturbance")
         if self.kind == "step" and self.t_off is not None and not self.t_off > self.t_on:
             raise ConfigError(f"disturbance.t_off={self.t_off}: must be > t_on={self.t_on}")
-        if self.kind == "random":
-            if not 1 <= self.n_components <= 64:
-                raise ConfigError(f"disturbance.n_components={self.n_components}: allowed 1..64")
-            if not self.max_frequency > 0:
-                raise ConfigError(f"disturbance.max_frequency={self.max_frequency}: must be > 0 Hz")
-            if min(self.amplitude) < 0:
-                raise ConfigError(f"disturbance.amplitude={self.amplitude}: must be >= 0 N m")
+        if self.kind == "random" and min(self.amplitude) < 0:
+            raise ConfigError(f"disturbance.amplitude={list(self.amplitude)}: must be >= 0 N m for kind random")
 
 
 @dataclass(frozen=True)
 class NoiseConfig:
     """Gaussian measurement noise on the observed q and dq (sigma 0: off)."""
 
-    sigma_q: Pair = (0.0, 0.0)  #: [rad] standard deviation on q1, q2
-    sigma_dq: Pair = (0.0, 0.0)  #: [rad/s] standard deviation on dq1, dq2
+    sigma_q: Pair = field(default=(0.0, 0.0), metadata=bounded(0.0, 10.0, "rad"))  #: standard deviation on q1, q2
+    sigma_dq: Pair = field(default=(0.0, 0.0), metadata=bounded(0.0, 1e3, "rad/s"))  #: standard deviation on dq1, dq2
 
     def __post_init__(self) -> None:
-        for name in ("sigma_q", "sigma_dq"):
-            v = getattr(self, name)
-            if min(v) < 0:
-                raise ConfigError(f"noise.{name}={list(v)}: must be >= 0")
+        check_bounds(self, "noise")
 
     @property
     def enabled(self) -> bool:

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .config_io import ConfigError, from_mapping, load_yaml, resolve_config
+from .config_io import ConfigError, bounded, check_bounds, field_range, from_mapping, load_yaml, resolve_config
 from .disturbances import DisturbanceConfig, NoiseConfig
 from .dynamics import INTEGRATORS, PRESETS, ArmParams, TwoLinkArm
 from .references import ReferenceConfig
@@ -33,54 +33,30 @@ MAX_DESCRIPTION = 300  #: [characters] longest description (printable, no newlin
 MAX_STEPS = 10**8  #: longest episode round(horizon / dt) [steps]
 MAX_DELAY = 1000  #: [steps] longest actuator delay
 
-#: The value gate: (lowest, highest) allowed for every numeric field (each element of a pair), checked
-#: in Scenario.__post_init__ for every scenario both envs and every CLI build; numbers outside, and
-#: non-finite ones, are a one-line ConfigError. Units as in the fields' comments. A field not listed
-#: here has its own check below (dt, horizon, dq0, arm, randomize) or is an integer with one.
-RANGES: dict[str, tuple[float, float]] = {
-    "nominal_scale": (1e-3, 1e3),
-    "tau_max": (1e-6, 1e6),  # [N m] and > 0
-    "q0": (-100.0, 100.0),  # [rad]
-    "max_joint_speed": (1e-3, 1e4),  # [rad/s]
-    "torque_rate_limit": (1e-3, 1e9),  # [N m/s]
-    "encoder_resolution": (0.0, 1.0),  # [rad per count], 0: not quantized
-    "reference.amplitude": (-100.0, 100.0),  # [rad]
-    "reference.omega": (-1e3, 1e3),  # [rad/s]
-    "reference.phase": (-1e3, 1e3),  # [rad]
-    "reference.offset": (-100.0, 100.0),  # [rad]
-    "reference.start": (-100.0, 100.0),  # [rad]
-    "reference.goal": (-100.0, 100.0),  # [rad]
-    "reference.duration": (1e-3, 1e5),  # [s]
-    "disturbance.bias": (-1e6, 1e6),  # [N m]
-    "disturbance.amplitude": (-1e6, 1e6),  # [N m] (random: >= 0, checked by the section)
-    "disturbance.frequency": (0.0, 1e3),  # [Hz]
-    "disturbance.magnitude": (-1e6, 1e6),  # [N m]
-    "disturbance.t_on": (0.0, 1e5),  # [s]
-    "disturbance.t_off": (0.0, 1e5),  # [s] or null (never)
-    "disturbance.max_frequency": (1e-6, 1e3),  # [Hz]
-    "noise.sigma_q": (0.0, 10.0),  # [rad]
-    "noise.sigma_dq": (0.0, 1e3),  # [rad/s]
-    "reward.error_weight": (0.0, 1e6),  # [1/rad^2]
-    "reward.torque_weight": (0.0, 1e6),  # [-]
-    "friction.viscous": (0.0, 1e4),  # [N m s/rad]
-    "friction.coulomb": (0.0, 1e4),  # [N m]
-    "friction.velocity_eps": (1e-6, 10.0),  # [rad/s]
-    "evaluation.initial_conditions": (-100.0, 100.0),  # [rad]
+#: The ranges of ReferenceConfig's fields, checked in Scenario.__post_init__ until references.py declares
+#: them on its fields with config_io.bounded (the refs branch does): then this table goes.
+_REFERENCE_RANGES: dict[str, tuple[float, float]] = {
+    "amplitude": (-100.0, 100.0),  # [rad]
+    "omega": (-1e3, 1e3),  # [rad/s]
+    "phase": (-1e3, 1e3),  # [rad]
+    "offset": (-100.0, 100.0),  # [rad]
+    "start": (-100.0, 100.0),  # [rad]
+    "goal": (-100.0, 100.0),  # [rad]
+    "duration": (1e-3, 1e5),  # [s]
 }
 ARM_RANGE = (1e-6, 1e6)  #: [kg m^2, kg m] |p_i| of plant and nominal arms (p1, p2 > 0 as well)
+ANGLE = bounded(-100.0, 100.0, "rad")  #: an initial or commanded joint angle
 
 
 @dataclass(frozen=True)
 class RewardConfig:
     """r = -(error_weight ||e||^2 + torque_weight ||a||^2) after each step, e in rad, a normalized."""
 
-    error_weight: float = 10.0  #: [1/rad^2]
-    torque_weight: float = 0.01  #: [-] on the normalized action
+    error_weight: float = field(default=10.0, metadata=bounded(0.0, 1e6, "1/rad^2"))
+    torque_weight: float = field(default=0.01, metadata=bounded(0.0, 1e6, "-"))  #: on the normalized action
 
     def __post_init__(self) -> None:
-        for name in ("error_weight", "torque_weight"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"reward.{name}={getattr(self, name)}: must be >= 0")
+        check_bounds(self, "reward")
 
 
 @dataclass(frozen=True)
@@ -94,15 +70,12 @@ class EvaluationConfig:
     reference over 3.3 decades) and report settling time against initial error.
     """
 
-    seeds: int | None = None
-    initial_conditions: tuple[Pair, ...] = ()  #: [rad]
+    seeds: int | None = field(default=None, metadata=bounded(1, 1000, "runs"))  #: null: the evaluator's --seeds
+    initial_conditions: tuple[Pair, ...] = field(default=(), metadata=ANGLE)  #: [rad]
     settling_sweep: bool = False
 
     def __post_init__(self) -> None:
-        if self.seeds is not None and not 1 <= self.seeds <= 1000:
-            raise ConfigError(f"evaluation.seeds={self.seeds}: allowed 1..1000 (or null: the evaluator's --seeds)")
-        if not all(math.isfinite(v) for c in self.initial_conditions for v in c):
-            raise ConfigError(f"evaluation.initial_conditions={_show(self.initial_conditions)}: must be finite [rad]")
+        check_bounds(self, "evaluation")
 
 
 @dataclass(frozen=True)
@@ -116,9 +89,13 @@ class FrictionConfig:
     dq . tau_f >= 0, so friction only removes mechanical energy.
     """
 
-    viscous: Pair = (0.0, 0.0)  #: [N m s/rad] b1, b2
-    coulomb: Pair = (0.0, 0.0)  #: [N m] f1, f2
-    velocity_eps: float = 0.01  #: [rad/s] regularization width of the Coulomb term
+    viscous: Pair = field(default=(0.0, 0.0), metadata=bounded(0.0, 1e4, "N m s/rad"))  #: b1, b2
+    coulomb: Pair = field(default=(0.0, 0.0), metadata=bounded(0.0, 1e4, "N m"))  #: f1, f2
+    #: regularization width of the Coulomb term
+    velocity_eps: float = field(default=0.01, metadata=bounded(1e-6, 10.0, "rad/s"))
+
+    def __post_init__(self) -> None:
+        check_bounds(self, "friction")
 
     @property
     def enabled(self) -> bool:
@@ -139,10 +116,14 @@ class Distribution:
     """
 
     dist: str = "uniform"
-    low: float = 1.0
-    high: float = 1.0
-    mean: float | None = None  #: normal only
-    std: float | None = None  #: normal only
+    #: a factor [-] (delay_steps: [steps]); the randomized field narrows it (RandomizeConfig)
+    low: float = field(default=1.0, metadata=bounded(0.0, 1e3, "-"))
+    high: float = field(default=1.0, metadata=bounded(0.0, 1e3, "-"))
+    mean: float | None = field(default=None, metadata=bounded(0.0, 1e3, "-"))  #: normal only
+    std: float | None = field(default=None, metadata=bounded(0.0, 1e4, "-", lo_open=True))  #: normal only
+
+    def __post_init__(self) -> None:
+        check_bounds(self, "randomize")
 
     def check(self, where: str, lo: float, hi: float) -> None:
         """ConfigError unless this is a valid distribution with lo <= low <= high <= hi."""
@@ -203,22 +184,18 @@ class RandomizeConfig:
     used). A field left null is not randomized and draws nothing.
     """
 
-    plant: PlantDistribution | None = None
-    disturbance_amplitude: Distribution | None = None
-    disturbance_frequency: Distribution | None = None
-    noise: Distribution | None = None
-    friction: Distribution | None = None
-    delay_steps: Distribution | None = None
+    # the range of each randomized factor, checked on its distribution's low and high (positive where a
+    # zero would make no sense)
+    plant: PlantDistribution | None = field(default=None, metadata=bounded(1e-3, 100.0, "-"))
+    disturbance_amplitude: Distribution | None = field(default=None, metadata=bounded(0.0, 100.0, "-"))
+    disturbance_frequency: Distribution | None = field(default=None, metadata=bounded(1e-3, 100.0, "-"))
+    noise: Distribution | None = field(default=None, metadata=bounded(0.0, 100.0, "-"))
+    friction: Distribution | None = field(default=None, metadata=bounded(0.0, 100.0, "-"))
+    delay_steps: Distribution | None = field(default=None, metadata=bounded(0.0, float(MAX_DELAY), "steps"))
 
     @property
     def enabled(self) -> bool:
         return any(getattr(self, f.name) is not None for f in dataclasses.fields(self))
-
-
-#: (lowest, highest) of each randomized factor (positive where a zero would make no sense)
-RANDOMIZE_RANGES = {"plant": (1e-3, 100.0), "disturbance_amplitude": (0.0, 100.0),
-                    "disturbance_frequency": (1e-3, 100.0), "noise": (0.0, 100.0),
-                    "friction": (0.0, 100.0), "delay_steps": (0.0, float(MAX_DELAY))}
 
 
 @dataclass(frozen=True)
@@ -227,33 +204,41 @@ class Scenario:
 
     name: str = "custom"
     description: str = ""
-    arm: str | tuple[float, ...] = "heavy"  #: preset name or [p1, p2, p3, p4, p5]
-    nominal_arm: str | tuple[float, ...] | None = None  #: controllers' model; None: the plant's
-    nominal_scale: float = 1.0  #: nominal p1..p5 = nominal_scale x (nominal_arm or arm)
-    dt: float = 1e-3  #: [s] control period (zero-order hold)
-    horizon: float = 10.0  #: [s] episode length; truncation after round(horizon / dt) steps
-    substeps: int = 1  #: integrator steps per control period
+    #: preset name or [p1, p2, p3, p4, p5] [kg m^2 (p1-p3), kg m (p4, p5)]; p1, p2 >= 1e-6 as well
+    arm: str | tuple[float, ...] = field(default="heavy", metadata=bounded(-ARM_RANGE[1], ARM_RANGE[1], "kg m^2, kg m"))
+    #: controllers' model; None: the plant's
+    nominal_arm: str | tuple[float, ...] | None = field(default=None, metadata=bounded(-ARM_RANGE[1], ARM_RANGE[1],
+                                                                                         "kg m^2, kg m"))
+    #: nominal p1..p5 = nominal_scale x (nominal_arm or arm)
+    nominal_scale: float = field(default=1.0, metadata=bounded(1e-3, 1e3, "-"))
+    dt: float = field(default=1e-3, metadata=bounded(1e-6, 0.1, "s"))  #: control period (zero-order hold)
+    #: episode length; truncation after round(horizon / dt) steps (horizon >= dt, at most MAX_STEPS steps)
+    horizon: float = field(default=10.0, metadata=bounded(1e-6, 1e5, "s"))
+    substeps: int = field(default=1, metadata=bounded(1, 1000, "steps"))  #: integrator steps per control period
     integrator: str = "rk4"
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
-    tau_max: Pair = (1000.0, 1000.0)  #: [N m] per-joint torque limit, torque = action x tau_max
-    q0: Pair = (0.2, 0.8)  #: [rad] initial joint angles
-    dq0: Pair = (0.0, 0.0)  #: [rad/s] initial joint rates
-    max_joint_speed: float = 50.0  #: [rad/s] |dq| beyond this ends the episode (terminated)
+    #: per-joint torque limit, torque = action x tau_max
+    tau_max: Pair = field(default=(1000.0, 1000.0), metadata=bounded(1e-6, 1e6, "N m"))
+    q0: Pair = field(default=(0.2, 0.8), metadata=ANGLE)  #: initial joint angles
+    #: initial joint rates (|dq0| below max_joint_speed as well)
+    dq0: Pair = field(default=(0.0, 0.0), metadata=bounded(-1e4, 1e4, "rad/s"))
+    #: |dq| beyond this ends the episode (terminated)
+    max_joint_speed: float = field(default=50.0, metadata=bounded(1e-3, 1e4, "rad/s"))
     reward: RewardConfig = field(default_factory=RewardConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     # --- realistic effects, all off by default (the paper has none) ------------------------------
     friction: FrictionConfig = field(default_factory=FrictionConfig)  #: joint friction, see FrictionConfig
     #: [steps] actuator delay k: the torque commanded at step t is applied at step t + k (zero before)
-    delay_steps: int = 0
+    delay_steps: int = field(default=0, metadata=bounded(0, MAX_DELAY, "steps"))
     #: [N m/s] per joint; the applied torque moves toward the (delayed) command by at most
     #: rate x dt per step: tau_t = tau_{t-1} + clip(u_t - tau_{t-1}, -rate dt, rate dt), tau_{-1} = 0.
     #: null: no limit
-    torque_rate_limit: Pair | None = None
+    torque_rate_limit: Pair | None = field(default=None, metadata=bounded(1e-3, 1e9, "N m/s"))
     #: [rad per count] per joint, 0: off. The observed q (after noise) is r round(q / r), rounding
     #: half up: r floor(q / r + 1/2). The observed dq is not quantized; the reward uses the true q.
-    encoder_resolution: Pair = (0.0, 0.0)
+    encoder_resolution: Pair = field(default=(0.0, 0.0), metadata=bounded(0.0, 1.0, "rad per count"))
     randomize: RandomizeConfig = field(default_factory=RandomizeConfig)  #: domain randomization
 
     def __post_init__(self) -> None:
@@ -263,18 +248,16 @@ class Scenario:
         if len(self.description) > MAX_DESCRIPTION or not self.description.isprintable():
             raise ConfigError(f"{where}: description {self.description[:80]!r}: allowed up to {MAX_DESCRIPTION} "
                               "printable characters (no newline or control character)")
+        check_bounds(self, where)
         for name in ("arm", "nominal_arm"):
             _check_arm(where, name, getattr(self, name))
-        _check_ranges(self, where)
-        checks = [
-            ("dt", 1e-6 <= self.dt <= 0.1, "allowed 1e-6 <= dt <= 0.1 s"),
-            ("horizon", self.dt <= self.horizon <= 1e5 and self.horizon / self.dt <= MAX_STEPS,
-             f"allowed dt = {self.dt} s <= horizon <= 1e5 s and at most {MAX_STEPS:.0e} steps"),
-            ("substeps", 1 <= self.substeps <= 1000, "allowed 1..1000"),
+        _check_reference(self.reference, where)
+        checks = [  # the constraints that couple fields
+            ("horizon", self.dt <= self.horizon and self.horizon / self.dt <= MAX_STEPS,
+             f"allowed dt = {self.dt} s <= horizon and at most {MAX_STEPS:.0e} steps"),
             ("integrator", self.integrator in INTEGRATORS, f"allowed: {', '.join(INTEGRATORS)}"),
             ("dq0", max(map(abs, self.dq0)) < self.max_joint_speed,
-             f"must be finite and below max_joint_speed = {self.max_joint_speed} rad/s"),
-            ("delay_steps", 0 <= self.delay_steps <= MAX_DELAY, f"allowed 0..{MAX_DELAY} steps"),
+             f"must be below max_joint_speed = {self.max_joint_speed} rad/s"),
         ]
         for name, ok, allowed in checks:
             if not ok:
@@ -283,10 +266,10 @@ class Scenario:
 
     def _check_randomize(self, where: str) -> None:
         r = self.randomize
-        for name, (lo, hi) in RANDOMIZE_RANGES.items():
-            d = getattr(r, name)
+        for f in dataclasses.fields(r):
+            d = getattr(r, f.name)
             if d is not None:
-                d.check(f"{where}: randomize.{name}", lo, hi)
+                d.check(f"{where}: randomize.{f.name}", *field_range(RandomizeConfig, f.name))
         if r.noise is not None and not self.noise.enabled:
             raise ConfigError(f"{where}: randomize.noise scales the noise, but noise is off (sigma 0)")
         if r.friction is not None and not self.friction.enabled:
@@ -383,29 +366,23 @@ def _check_arm(where: str, name: str, v) -> None:
         return
     if len(v) != 5:
         raise ConfigError(f"{where}: {name}={list(v)}: expected a preset name or 5 values [p1..p5]")
-    lo, hi = ARM_RANGE
-    if not all(math.isfinite(x) and abs(x) <= hi for x in v) or min(v[0], v[1]) < lo:
-        raise ConfigError(f"{where}: {name}={list(v)}: allowed finite |p_i| <= {hi:g}, p1, p2 >= {lo:g}")
+    if min(v[0], v[1]) < ARM_RANGE[0]:  # |p_i| <= ARM_RANGE[1]: the field's declared range
+        raise ConfigError(f"{where}: {name}={list(v)}: allowed p1, p2 >= {ARM_RANGE[0]:g}")
     try:
         ArmParams(*v)
     except ValueError as exc:
         raise ConfigError(f"{where}: {name}: {exc}") from None
 
 
-def _check_ranges(scenario: Scenario, where: str) -> None:
-    """The value gate: every field of :data:`RANGES` finite and within its range."""
-    for key, (lo, hi) in RANGES.items():
-        obj, name = scenario, key
-        if "." in key:
-            section, name = key.split(".")
-            obj = getattr(scenario, section)
-        value = getattr(obj, name)
+def _check_reference(reference: ReferenceConfig, where: str) -> None:
+    """The ranges of :data:`_REFERENCE_RANGES` (until ReferenceConfig declares its own)."""
+    for name, (lo, hi) in _REFERENCE_RANGES.items():
+        value = getattr(reference, name, None)
         if value is None:
             continue
-        flat = [x for item in value for x in (item if isinstance(item, tuple) else (item,))] \
-            if isinstance(value, tuple) else [value]
+        flat = list(value) if isinstance(value, tuple) else [value]
         if not all(math.isfinite(x) and lo <= x <= hi for x in flat):
-            raise ConfigError(f"{where}: {key}={_show(value)}: allowed finite values in [{lo:g}, {hi:g}]")
+            raise ConfigError(f"{where}: reference.{name}={_show(value)}: allowed finite values in [{lo:g}, {hi:g}]")
 
 
 def _params(spec: str | tuple[float, ...]) -> ArmParams:

@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config_io import ConfigError
+from ..config_io import ConfigError, field_range
 from ..dynamics import ArmParams, _lumped
-from ..scenarios import MAX_DELAY, RANGES, Scenario, _params
+from ..scenarios import MAX_DELAY, Scenario, _params
 
 #: keys reset(options=...) accepts; each applies to that reset only
 RESET_OPTIONS = ("q0", "dq0", "p", "disturbance_scale", "noise_scale", "friction_scale", "delay_steps")
@@ -114,7 +114,7 @@ def parse_reset_options(options: dict | None, scenario: Scenario, n: int | None)
         if arr.shape not in shapes or not np.all(np.isfinite(arr)):
             allowed = " or ".join(str(s) for s in shapes)
             raise ConfigError(f"reset option {name}={_brief(value)}: expected finite values of shape {allowed}")
-        lo, hi = RANGES["q0"]
+        lo, hi = field_range(Scenario, "q0")
         if name == "q0" and not np.all((lo <= arr) & (arr <= hi)):
             raise ConfigError(f"reset option q0: allowed values in [{lo:g}, {hi:g}] rad")
         if name == "dq0" and not np.all(np.abs(arr) < scenario.max_joint_speed):

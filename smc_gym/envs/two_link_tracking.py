@@ -191,7 +191,8 @@ class TwoLinkTrackingEnv(gym.Env):
     is a name under configs/scenarios/ (case1, case2, light-arm, mismatch, initial-conditions, randomized,
     table1-radians), a YAML path or a :class:`~smc_gym.scenarios.Scenario`; ``overrides`` replace any
     scenario field (``horizon=2.0``, ``disturbance="none"``, ``noise={"sigma_q": [1e-3, 1e-3]}``, ...),
-    each value through the scenario's value gate (:data:`smc_gym.scenarios.RANGES`). The plant of the
+    each value through the scenario's value gate (the ranges declared on the fields of
+    :class:`smc_gym.scenarios.Scenario`). The plant of the
     current episode is ``env.unwrapped.arm``; the model handed to controllers is ``env.unwrapped.nominal_arm`` (differs only
     in mismatch scenarios). ``render_mode="rgb_array"`` draws the arm (dark) and the target (light);
     ``metadata["render_fps"]`` is 1 / dt (1000 at 1 ms), so that a video of one frame per step

@@ -42,7 +42,7 @@ import json
 import math
 import os
 import re
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -51,7 +51,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..config_io import AGENTS_DIR as _AGENTS_DIR
-from ..config_io import ConfigError, config_names
+from ..config_io import ConfigError, bounded, check_bounds, config_names, field_range
 from .base import BasePolicy
 from .actor import ACTOR_FILE, AgentUnavailable, MlpActor
 from .observation import OBSERVATIONS, combine, rl_observation
@@ -119,11 +119,14 @@ class DeploySpec:
     name: str
     algo: str
     residual: str | None  #: base policy name for make_policy, None = pure RL
-    beta: float  #: a = clip(a_base + beta a_rl)
+    beta: float = field(metadata=bounded(0.0, 1.0, "-"))  #: a = clip(a_base + beta a_rl)
     include_base_action: bool  #: the RL input ends with the base's action
     observation: str  #: a key of smc_gym.policies.observation.OBSERVATIONS
     normalize: bool  #: normalization.json applies to the RL input
-    train_seed: int
+    train_seed: int = field(metadata=bounded(0, MAX_SEED, "-"))
+
+    def __post_init__(self) -> None:
+        check_bounds(self, "agent")
 
     @classmethod
     def from_config(cls, cfg: Any, name: str | None = None) -> DeploySpec:
@@ -136,9 +139,10 @@ class DeploySpec:
         ok = (isinstance(d, dict) and set(d) == set(cls.__dataclass_fields__)
               and isinstance(d["name"], str) and isinstance(d["algo"], str) and d["algo"]
               and (d["residual"] is None or (isinstance(d["residual"], str) and d["residual"]))
-              and isinstance(d["beta"], (int, float)) and 0 <= d["beta"] <= 1
+              and isinstance(d["beta"], (int, float)) and not isinstance(d["beta"], bool)
               and isinstance(d["include_base_action"], bool) and d["observation"] in OBSERVATIONS
-              and isinstance(d["normalize"], bool) and isinstance(d["train_seed"], int) and 0 <= d["train_seed"] < 2**32)
+              and isinstance(d["normalize"], bool) and isinstance(d["train_seed"], int)
+              and not isinstance(d["train_seed"], bool))
         if not ok:
             raise ValueError(f"bad agent section {d!r:.200}")
         if d["residual"] is not None and not _is_policy_name(d["residual"]):
@@ -387,8 +391,9 @@ def load_agent(path: str | os.PathLike, env: Any, name: str | None = None, seed:
                                f"{folder.name}")
     if "beta" in overrides:
         beta = overrides["beta"]
-        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not 0 <= beta <= 1:
-            raise ConfigError(f"{where}: beta={beta!r}: allowed 0 <= beta <= 1")
+        lo, hi = field_range(DeploySpec, "beta")
+        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not lo <= beta <= hi:
+            raise ConfigError(f"{where}: beta={beta!r}: allowed {lo:g} <= beta <= {hi:g}")
         spec = DeploySpec(**{**asdict(spec), "beta": float(beta)})
     base = _base_policy(spec.residual, env, where, name or spec.name, make_base) if spec.residual else None
     return AgentPolicy(actor, spec, base=base, normalizer=normalizer, name=name or spec.name, train_seed=spec.train_seed)

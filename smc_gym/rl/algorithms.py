@@ -18,10 +18,10 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from ..config_io import ConfigError
+from ..config_io import ConfigError, bounded, check_bounds
 from ..policies.actor import MlpActor
 
 
@@ -36,45 +36,30 @@ def finite(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
-def _check_common(hp: Any) -> None:
-    """Checks shared by every algorithm (learning rate, batch size, discount)."""
-    w = "hyperparams."
-    require(w, finite(hp.learning_rate) and 0 < hp.learning_rate < 1, "learning_rate", hp.learning_rate,
-            "allowed 0 < lr < 1")
-    require(w, 1 <= hp.batch_size <= 1_000_000, "batch_size", hp.batch_size, "allowed 1..1000000")
-    require(w, finite(hp.gamma) and 0 < hp.gamma <= 1, "gamma", hp.gamma, "allowed 0 < gamma <= 1")
+#: the ranges shared by every algorithm (learning rate, batch size, discount)
+LEARNING_RATE = bounded(0.0, 1.0, "-", lo_open=True, hi_open=True)
+BATCH_SIZE = bounded(1, 1_000_000, "samples")
+GAMMA = bounded(0.0, 1.0, "-", lo_open=True)
 
 
 @dataclass(frozen=True)
 class PPOParams:
     """stable_baselines3.PPO hyperparameters (same names and meaning)."""
 
-    learning_rate: float = 3e-4
-    n_steps: int = 1024  #: rollout length per env
-    batch_size: int = 256
-    n_epochs: int = 10
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    target_kl: float | None = None
+    learning_rate: float = field(default=3e-4, metadata=LEARNING_RATE)
+    n_steps: int = field(default=1024, metadata=bounded(2, 10_000_000, "steps"))  #: rollout length per env
+    batch_size: int = field(default=256, metadata=BATCH_SIZE)
+    n_epochs: int = field(default=10, metadata=bounded(1, 1000, "epochs"))
+    gamma: float = field(default=0.99, metadata=GAMMA)
+    gae_lambda: float = field(default=0.95, metadata=bounded(0.0, 1.0, "-"))
+    clip_range: float = field(default=0.2, metadata=bounded(0.0, 1.0, "-", lo_open=True, hi_open=True))
+    ent_coef: float = field(default=0.0, metadata=bounded(0.0, 1.0, "-"))
+    vf_coef: float = field(default=0.5, metadata=bounded(0.0, 100.0, "-"))
+    max_grad_norm: float = field(default=0.5, metadata=bounded(0.0, 1e6, "-", lo_open=True))
+    target_kl: float | None = field(default=None, metadata=bounded(0.0, 100.0, "nats", lo_open=True))  #: null: none
 
     def __post_init__(self) -> None:
-        w = "hyperparams."
-        _check_common(self)
-        require(w, 2 <= self.n_steps <= 10_000_000, "n_steps", self.n_steps, "allowed 2..1e7")
-        require(w, 1 <= self.n_epochs <= 1000, "n_epochs", self.n_epochs, "allowed 1..1000")
-        require(w, finite(self.gae_lambda) and 0 <= self.gae_lambda <= 1, "gae_lambda", self.gae_lambda, "allowed 0..1")
-        require(w, finite(self.clip_range) and 0 < self.clip_range < 1, "clip_range", self.clip_range,
-                "allowed 0 < clip_range < 1")
-        require(w, finite(self.ent_coef) and 0 <= self.ent_coef <= 1, "ent_coef", self.ent_coef, "allowed 0..1")
-        require(w, finite(self.vf_coef) and 0 <= self.vf_coef <= 100, "vf_coef", self.vf_coef, "allowed 0..100")
-        require(w, finite(self.max_grad_norm) and 0 < self.max_grad_norm <= 1e6, "max_grad_norm", self.max_grad_norm,
-                "allowed 0 < max_grad_norm <= 1e6")
-        require(w, self.target_kl is None or (finite(self.target_kl) and self.target_kl > 0), "target_kl",
-                self.target_kl, "allowed > 0 or null")
+        check_bounds(self, "hyperparams")
 
     def to_sb3(self, n_actions: int) -> dict:
         return dataclasses.asdict(self)
@@ -93,49 +78,37 @@ def _auto_initial(text: str) -> float | None:
 class OffPolicyParams:
     """Hyperparameters shared by the replay-buffer algorithms (SAC, TD3); SB3's names and meaning."""
 
-    learning_rate: float = 3e-4
-    buffer_size: int = 200_000
-    learning_starts: int = 1000
-    batch_size: int = 256
-    tau: float = 0.005
-    gamma: float = 0.99
-    train_freq: int = 1  #: env steps (per env) between updates
-    gradient_steps: int = 1  #: gradient steps per update
+    learning_rate: float = field(default=3e-4, metadata=LEARNING_RATE)
+    buffer_size: int = field(default=200_000, metadata=bounded(1, 100_000_000, "transitions"))
+    learning_starts: int = field(default=1000, metadata=bounded(0, 1_000_000_000, "steps"))
+    batch_size: int = field(default=256, metadata=BATCH_SIZE)
+    tau: float = field(default=0.005, metadata=bounded(0.0, 1.0, "-", lo_open=True))
+    gamma: float = field(default=0.99, metadata=GAMMA)
+    #: env steps (per env) between updates
+    train_freq: int = field(default=1, metadata=bounded(1, 1_000_000, "steps"))
+    gradient_steps: int = field(default=1, metadata=bounded(1, 10_000, "steps"))  #: gradient steps per update
 
     def __post_init__(self) -> None:
-        w = "hyperparams."
-        _check_common(self)
-        require(w, 1 <= self.buffer_size <= 100_000_000, "buffer_size", self.buffer_size, "allowed 1..1e8")
-        require(w, 0 <= self.learning_starts <= 1_000_000_000, "learning_starts", self.learning_starts, "allowed 0..1e9")
-        require(w, finite(self.tau) and 0 < self.tau <= 1, "tau", self.tau, "allowed 0 < tau <= 1")
-        require(w, 1 <= self.train_freq <= 1_000_000, "train_freq", self.train_freq, "allowed 1..1000000")
-        require(w, 1 <= self.gradient_steps <= 10_000, "gradient_steps", self.gradient_steps, "allowed 1..10000")
+        check_bounds(self, "hyperparams")
 
 
 @dataclass(frozen=True)
 class SACParams(OffPolicyParams):
     """stable_baselines3.SAC hyperparameters (same names and meaning)."""
 
-    ent_coef: str | float = "auto"  #: "auto", "auto_<init>" (init > 0) or a fixed number > 0
-    target_entropy: str | float = "auto"
-    target_update_interval: int = 1
+    #: "auto", "auto_<init>" (init > 0) or a fixed number
+    ent_coef: str | float = field(default="auto", metadata=bounded(0.0, 100.0, "-", lo_open=True))
+    target_entropy: str | float = field(default="auto", metadata=bounded(-1000.0, 1000.0, "nats"))  #: "auto" or a number
+    target_update_interval: int = field(default=1, metadata=bounded(1, 1_000_000, "updates"))
 
     def __post_init__(self) -> None:
         w = "hyperparams."
         super().__post_init__()
-        require(w, 1 <= self.target_update_interval <= 1_000_000, "target_update_interval",
-                self.target_update_interval, "allowed 1..1000000")
         if isinstance(self.ent_coef, str):
             ok = self.ent_coef == "auto" or (self.ent_coef.startswith("auto_") and _auto_initial(self.ent_coef) is not None)
             require(w, ok, "ent_coef", self.ent_coef, "allowed: 'auto', 'auto_<initial value > 0>' or a number > 0")
-        else:
-            require(w, finite(self.ent_coef) and 0 < self.ent_coef <= 100, "ent_coef", self.ent_coef,
-                    "allowed 0 < ent_coef <= 100")
         if isinstance(self.target_entropy, str):
             require(w, self.target_entropy == "auto", "target_entropy", self.target_entropy, "allowed: 'auto' or a number")
-        else:
-            require(w, finite(self.target_entropy) and abs(self.target_entropy) <= 1000, "target_entropy",
-                    self.target_entropy, "allowed: 'auto' or a number in -1000..1000")
 
     def to_sb3(self, n_actions: int) -> dict:
         return dataclasses.asdict(self)
@@ -145,19 +118,13 @@ class SACParams(OffPolicyParams):
 class TD3Params(OffPolicyParams):
     """stable_baselines3.TD3 hyperparameters (same names and meaning), the exploration noise as a sigma."""
 
-    learning_rate: float = 1e-3  #: (SAC's default: 3e-4)
-    policy_delay: int = 2  #: critic updates per actor update
-    target_policy_noise: float = 0.2  #: std of the target policy smoothing noise (normalized action)
-    target_noise_clip: float = 0.5  #: clip of that noise
-    action_noise_sigma: float = 0.1  #: std of the Gaussian exploration noise (normalized action); 0 = none
-
-    def __post_init__(self) -> None:
-        w = "hyperparams."
-        super().__post_init__()
-        require(w, 1 <= self.policy_delay <= 1000, "policy_delay", self.policy_delay, "allowed 1..1000")
-        for name in ("target_policy_noise", "target_noise_clip", "action_noise_sigma"):
-            v = getattr(self, name)
-            require(w, finite(v) and 0 <= v <= 10, name, v, "allowed 0..10 (normalized action units)")
+    learning_rate: float = field(default=1e-3, metadata=LEARNING_RATE)  #: (SAC's default: 3e-4)
+    policy_delay: int = field(default=2, metadata=bounded(1, 1000, "updates"))  #: critic updates per actor update
+    #: std of the target policy smoothing noise (normalized action)
+    target_policy_noise: float = field(default=0.2, metadata=bounded(0.0, 10.0, "normalized action"))
+    target_noise_clip: float = field(default=0.5, metadata=bounded(0.0, 10.0, "normalized action"))  #: clip of that noise
+    #: std of the Gaussian exploration noise (normalized action); 0 = none
+    action_noise_sigma: float = field(default=0.1, metadata=bounded(0.0, 10.0, "normalized action"))
 
     def to_sb3(self, n_actions: int) -> dict:
         import numpy as np

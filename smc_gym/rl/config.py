@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from typing import Any
 from collections.abc import Mapping
 
-from ..config_io import ConfigError, from_mapping, load_yaml, resolve_config
-from .algorithms import ALGORITHMS, ALGOS, PPOParams, SACParams, TD3Params, algo_spec, finite
+from ..config_io import ConfigError, bounded, check_bounds, from_mapping, load_yaml, resolve_config
+from .algorithms import ALGORITHMS, ALGOS, PPOParams, SACParams, TD3Params, algo_spec
 from .algorithms import require as _require
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
@@ -36,19 +36,18 @@ ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 class PolicyKwargs:
     """Network of the SB3 ``MlpPolicy`` (actor and critics share the layout)."""
 
-    net_arch: tuple[int, ...] = (64, 64)  #: hidden layer sizes
+    net_arch: tuple[int, ...] = field(default=(64, 64), metadata=bounded(1, 1024, "units"))  #: hidden layer sizes
     activation_fn: str = "tanh"  #: one of ACTIVATIONS
-    log_std_init: float | None = None  #: initial log std of the Gaussian (PPO, SAC); None = SB3 default
+    #: initial log std of the Gaussian (PPO, SAC); None = SB3 default
+    log_std_init: float | None = field(default=None, metadata=bounded(-20.0, 2.0, "-"))
     ortho_init: bool | None = None  #: PPO orthogonal init; None = SB3 default
 
     def __post_init__(self) -> None:
         w = "policy_kwargs."
-        _require(w, len(self.net_arch) >= 1 and all(1 <= n <= 1024 for n in self.net_arch), "net_arch",
-                 list(self.net_arch), "one or more layer sizes in 1..1024")
+        check_bounds(self, "policy_kwargs")
+        _require(w, len(self.net_arch) >= 1, "net_arch", list(self.net_arch), "one or more layer sizes in 1..1024")
         _require(w, self.activation_fn in ACTIVATIONS, "activation_fn", self.activation_fn,
                  f"allowed: {', '.join(ACTIVATIONS)}")
-        _require(w, self.log_std_init is None or (finite(self.log_std_init) and -20 <= self.log_std_init <= 2),
-                 "log_std_init", self.log_std_init, "allowed -20..2 or null")
 
     def to_sb3(self, algo: str) -> dict:
         import torch.nn as nn
@@ -73,25 +72,34 @@ class AgentConfig:
 
     algo: str  #: a key of smc_gym.rl.algorithms.ALGORITHMS ("ppo", "sac", "td3")
     residual: str | None = None  #: base policy name for make_policy (residual RL); None = pure RL
-    beta: float = 0.05  #: residual scale: a = clip(a_base + beta a_rl); pure RL: a = clip(beta a_rl)
+    #: residual scale: a = clip(a_base + beta a_rl); pure RL: a = clip(beta a_rl)
+    beta: float = field(default=0.05, metadata=bounded(0.0, 1.0, "-"))
     include_base_action: bool = True  #: residual only: append the base's action to the observation
     observation: str = "full"  #: what the RL policy sees: "full" (14 values) or "errors" (e, e_dot)
     scenario: str = "case1"  #: training scenario (name under configs/scenarios/ or a path)
-    train_horizon: float | None = None  #: [s] horizon override during training; None = the scenario's
-    action_repeat: int = 1  #: training only: the RL action is held this many control periods
-    train_time_shifts: int = 1  #: training only: env i starts the sine reference (i mod k)/k of a period
-    #: later (q0 keeps the initial error), so short episodes cover the whole cycle; 1 = no shift
-    n_timesteps: int = 100_000  #: env steps (control periods) of training, summed over envs
-    n_envs: int = 1
-    seed: int = 0
+    #: horizon override during training; None = the scenario's
+    train_horizon: float | None = field(default=None, metadata=bounded(0.0, 1e4, "s", lo_open=True))
+    #: training only: the RL action is held this many control periods
+    action_repeat: int = field(default=1, metadata=bounded(1, 1000, "periods"))
+    #: training only: env i starts the sine reference (i mod k)/k of a period later (q0 keeps the initial
+    #: error), so short episodes cover the whole cycle; 1 = no shift
+    train_time_shifts: int = field(default=1, metadata=bounded(1, 256, "shifts"))
+    #: env steps (control periods) of training, summed over envs
+    n_timesteps: int = field(default=100_000, metadata=bounded(1, 10**11, "steps"))
+    n_envs: int = field(default=1, metadata=bounded(1, 256, "envs"))
+    seed: int = field(default=0, metadata=bounded(0, 2**32 - 1, "-"))
     normalize: bool = True  #: VecNormalize on observations (stats saved as vecnormalize.pkl)
     normalize_reward: bool = False  #: VecNormalize on rewards (training only)
-    reward_clip: float | None = None  #: training only: rewards below -reward_clip are clipped (the env's
-    #: failure reward, up to about -6e5 in one step, would wreck a critic); None = no clipping
-    clip_obs: float = 10.0  #: normalized observations are clipped to +-clip_obs
-    eval_freq: int = 10_000  #: env steps between tracking evaluations (plus one at the end)
+    #: training only: rewards below -reward_clip are clipped (the env's failure reward, up to about -6e5
+    #: in one step, would wreck a critic); None = no clipping
+    reward_clip: float | None = field(default=None, metadata=bounded(0.0, 1e12, "-", lo_open=True))
+    #: normalized observations are clipped to +-clip_obs
+    clip_obs: float = field(default=10.0, metadata=bounded(0.0, 1e6, "-", lo_open=True))
+    #: env steps between tracking evaluations (plus one at the end)
+    eval_freq: int = field(default=10_000, metadata=bounded(1, 10**11, "steps"))
     eval_scenarios: tuple[str, ...] = ()  #: scenarios evaluated; the first picks the best model; () = (scenario,)
-    eval_horizon: float | None = None  #: [s] evaluation horizon; None = the scenario's full horizon
+    #: evaluation horizon; None = the scenario's full horizon
+    eval_horizon: float | None = field(default=None, metadata=bounded(0.0, 1e4, "s", lo_open=True))
     best_by: str = "first"  #: best-model score: "first" (first eval scenario's mean RMSE) or "mean_relative"
     policy: str = "MlpPolicy"
     policy_kwargs: PolicyKwargs = field(default_factory=PolicyKwargs)
@@ -104,26 +112,11 @@ class AgentConfig:
             object.__setattr__(self, "hyperparams", HYPERPARAMS[self.algo]())
         elif not isinstance(self.hyperparams, HYPERPARAMS[self.algo]):
             raise ConfigError(f"hyperparams: {type(self.hyperparams).__name__} given for algo={self.algo!r}")
-        from .residual import OBSERVATIONS
+        from ..policies.observation import OBSERVATIONS
 
         _require("", self.observation in OBSERVATIONS, "observation", self.observation,
                  f"allowed: {', '.join(OBSERVATIONS)}")
-        _require("", self.reward_clip is None or (finite(self.reward_clip) and 0 < self.reward_clip <= 1e12),
-                 "reward_clip", self.reward_clip, "allowed 0 < reward_clip <= 1e12 or null")
-        _require("", finite(self.beta) and 0 <= self.beta <= 1, "beta", self.beta, "allowed 0 <= beta <= 1")
-        _require("", self.train_horizon is None or (finite(self.train_horizon) and 0 < self.train_horizon <= 1e4),
-                 "train_horizon", self.train_horizon, "allowed 0 < train_horizon <= 1e4 s or null")
-        _require("", 1 <= self.train_time_shifts <= 256, "train_time_shifts", self.train_time_shifts,
-                 "allowed 1..256")
-        _require("", 1 <= self.action_repeat <= 1000, "action_repeat", self.action_repeat, "allowed 1..1000")
-        _require("", 1 <= self.n_timesteps <= 10**11, "n_timesteps", self.n_timesteps, "allowed 1..1e11")
-        _require("", 1 <= self.n_envs <= 256, "n_envs", self.n_envs, "allowed 1..256")
-        _require("", 0 <= self.seed < 2**32, "seed", self.seed, "allowed 0 <= seed < 2**32")
-        _require("", finite(self.clip_obs) and 0 < self.clip_obs <= 1e6, "clip_obs", self.clip_obs,
-                 "allowed 0 < clip_obs <= 1e6")
-        _require("", self.eval_freq >= 1, "eval_freq", self.eval_freq, "allowed >= 1")
-        _require("", self.eval_horizon is None or (finite(self.eval_horizon) and 0 < self.eval_horizon <= 1e4),
-                 "eval_horizon", self.eval_horizon, "allowed 0 < eval_horizon <= 1e4 s or null")
+        check_bounds(self)
         _require("", self.best_by in ("first", "mean_relative"), "best_by", self.best_by,
                  "allowed: first, mean_relative")
         _require("", self.best_by == "first" or self.residual is not None, "best_by", self.best_by,
