@@ -221,14 +221,23 @@ def _show_value(value: Any) -> str:
     return repr(list(value)) if isinstance(value, tuple) else repr(value)
 
 
+def within(cls: type, name: str, value: Any) -> bool:
+    """Whether ``value`` (a number, or every number of a tuple or list) lies in the declared range of field
+    ``name`` of dataclass ``cls`` (KeyError when it declares none)."""
+    meta = {f.name: f for f in dataclasses.fields(cls)}[name].metadata
+    return all(_in_range(x, meta) for x in _numbers(value))
+
+
 def _describe_range(name: str, meta: Mapping[str, Any]) -> str:
+    """``lo <= name <= hi``; a one-sided range as ``name > lo`` or ``name <= hi``; then the unit and note."""
     lo, hi = meta["range"]
     lo_open, hi_open = meta.get("open", (False, False))
-    text = name
-    if lo is not None:
-        text = f"{lo:g} {'<' if lo_open else '<='} {text}"
-    if hi is not None:
-        text = f"{text} {'<' if hi_open else '<='} {hi:g}"
+    if lo is not None and hi is None:
+        text = f"{name} {'>' if lo_open else '>='} {lo:g}"
+    else:
+        text = name if lo is None else f"{lo:g} {'<' if lo_open else '<='} {name}"
+        if hi is not None:
+            text = f"{text} {'<' if hi_open else '<='} {hi:g}"
     unit = meta.get("unit")
     text = f"{text} [{unit}]" if unit else text
     return f"{text} ({meta['note']})" if meta.get("note") else text
@@ -250,6 +259,8 @@ def _numbers(value: Any) -> list[float]:
         return [value]
     if isinstance(value, (tuple, list)):
         return [x for v in value for x in _numbers(v)]
+    if hasattr(value, "tolist") and hasattr(value, "dtype"):  # a numpy array or scalar (per-row gains)
+        return _numbers(value.tolist())
     return []
 
 

@@ -216,13 +216,13 @@ def test_super_twisting_gains_meet_levants_condition_for_case1():
 
 def test_one_line_errors_name_the_gain_and_the_range(env):
     cases = [
-        ("computed-torque", {"kp": -1.0}, r"kp=-1.0: allowed kp > 0 \[1/s\^2\]"),
-        ("computed-torque", {"kd": [20.0, 0.0]}, r"kd=\[20.0, 0.0\] \(joint 2\): allowed kd > 0"),
-        ("pid", {"ki": 0.0}, r"ki=0.0: allowed ki > 0"),
-        ("pid", {"omega": -10.0}, r"omega=-10.0: allowed omega > 0"),
+        ("computed-torque", {"kp": -1.0}, r"kp: -1.0 is out of range; allowed: kp > 0 \[1/s\^2\]"),
+        ("computed-torque", {"kd": [20.0, 0.0]}, r"kd: 0.0 in \[20.0, 0.0\] is out of range; allowed: kd > 0"),
+        ("pid", {"ki": 0.0}, r"ki: 0.0 is out of range; allowed: ki > 0"),
+        ("pid", {"omega": -10.0}, r"omega: -10.0 is out of range; allowed: omega > 0"),
         ("super-twisting", {"k2": 3.0}, r"k2=3.0: allowed k2 > L = 3 \(Levant 1998\)"),
         ("super-twisting", {"k1": 5.9}, r"k1=5.9: allowed k1 >= sqrt\(4 L \(k2 \+ L\) / \(k2 - L\)\) = 6 \(Levant 1998\)"),
-        ("super-twisting", {"c1": 0.0}, r"c1=0.0: allowed c1 > 0"),
+        ("super-twisting", {"c1": 0.0}, r"c1: 0.0 is out of range; allowed: c1 > 0"),
         ("pid", {"gain": 1.0}, r"override gain: unknown parameter of controller 'pid'; allowed: name, description, omega"),
     ]
     for name, overrides, message in cases:

@@ -83,7 +83,7 @@ REFUSED = [
     ({"pair": [1.0, math.inf]}, r"^pair\[1\]: expected a finite number, got inf$"),
     ({"q0": [0.0, 1e308]}, r"^q0: 1e\+308 in \[0\.0, 1e\+308\] is out of range; allowed: -10 <= q0 <= 10 \[rad\]$"),
     ({"many": [1.0, -math.inf]}, r"^many\[1\]: expected a finite number, got -inf$"),
-    ({"weight": -1.0}, r"^weight: -1\.0 is out of range; allowed: 0 <= weight \[1/rad\^2\]$"),
+    ({"weight": -1.0}, r"^weight: -1\.0 is out of range; allowed: weight >= 0 \[1/rad\^2\]$"),
     ({"opt": math.inf}, r"^opt: expected a finite number, got inf$"),
     ({"arm": [1.0, math.nan]}, r"^arm\[1\]: expected a finite number, got nan$"),
     ({"inner": {"x": math.inf}}, r"^inner\.x: expected a finite number, got inf$"),

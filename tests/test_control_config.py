@@ -65,7 +65,7 @@ BAD = [
     (FixedTimeSurface, "a2", 1.0, "0.5 < a2 < 1"),
     (FixedTimeSurface, "a3", 2.0, "1 < a3 < 2"),
     (FixedTimeSurface, "a3", 1.0, "1 < a3 < 2"),
-    (FixedTimeSurface, "w1", -0.1, "0 <= w1 < 2 (a3 - 1) / pi"),
+    (FixedTimeSurface, "w1", -0.1, "w1 < 2 (a3 - 1) / pi"),
     (FixedTimeSurface, "w1", 0.51, "0 <= w1 < 2 (a3 - 1) / pi = 0.509296"),  # a3 = 1.8
     (FixedTimeSurface, "mu", 0.0, "mu > 0"),
     (NonsingularTerminalSurface, "a2", 0.4, "0.5 < a2 < 1"),
@@ -101,7 +101,7 @@ def test_range_violation_names_parameter_value_and_range(cls, name, value, allow
     with pytest.raises(ConfigError) as info:
         cls(**{name: value})
     msg = str(info.value)
-    assert f"{name}={value!r}" in msg
+    assert f"{name}={value!r}" in msg or f"{name}: {value!r} is out of range" in msg  # a coupled or a declared range
     assert allowed in msg
     assert "\n" not in msg
 
@@ -121,7 +121,7 @@ def test_w1_bound_follows_a3():
 def test_per_joint_gains_and_which_joint_is_wrong():
     s = FixedTimeSurface(c1=(1.0, 2.0), mu=(0.01, 0.02))
     np.testing.assert_allclose(s._c1, [1.0, 2.0])
-    with pytest.raises(ConfigError, match=r"surface.a2=\[0.6, 1.2\] \(joint 2\): allowed 0.5 < a2 < 1"):
+    with pytest.raises(ConfigError, match=r"surface.a2: 1.2 in \[0.6, 1.2\] is out of range; allowed: 0.5 < a2 < 1"):
         FixedTimeSurface(a2=(0.6, 1.2))
     with pytest.raises(ConfigError, match="expected a number or a list of 2 numbers"):
         FixedTimeSurface(c1=(1.0, 2.0, 3.0))
@@ -129,7 +129,7 @@ def test_per_joint_gains_and_which_joint_is_wrong():
 
 def test_boundary_layer_validation():
     assert ControllerConfig(boundary_layer=(0.0, 0.1)).boundary_layer == (0.0, 0.1)
-    with pytest.raises(ConfigError, match=r"boundary_layer=-0.1: allowed boundary_layer >= 0"):
+    with pytest.raises(ConfigError, match=r"boundary_layer: -0.1 is out of range; allowed: boundary_layer >= 0"):
         ControllerConfig(boundary_layer=-0.1)
 
 
@@ -188,7 +188,7 @@ def test_range_error_from_a_file_names_the_file(tmp_path):
     with pytest.raises(ConfigError) as info:
         load_controller_config(path)
     assert str(info.value).startswith(str(path))
-    assert "reaching.h4=0.5: allowed h4 > 2/pi" in str(info.value)
+    assert "reaching.h4: 0.5 is out of range; allowed: h4 > 0.63662 (h4 > 2/pi, Eq. 16)" in str(info.value)
 
 
 def test_malformed_yaml_and_unknown_name(tmp_path):
@@ -235,7 +235,7 @@ def test_override_errors():
         load_controller_config("proposed", zeta=1.0)
     with pytest.raises(ConfigError, match="override k1: unknown parameter of controller 'controller2'"):
         load_controller_config("controller2", k1=1.0)  # Eq. (52) has no k1
-    with pytest.raises(ConfigError, match=r"reaching.k1=-1.0: allowed k1 > 0"):
+    with pytest.raises(ConfigError, match=r"reaching.k1: -1.0 is out of range; allowed: k1 > 0"):
         load_controller_config("proposed", k1=-1.0)
     with pytest.raises(ConfigError, match=r"surface.kind='bogus'"):
         load_controller_config("proposed", surface="bogus")

@@ -91,7 +91,7 @@ def test_row_gains_in_the_native_vector_env_equal_separate_runs():
 
 
 def test_row_errors_name_the_row_the_gain_and_the_range(env):
-    with pytest.raises(ConfigError, match=r"^row 2: .*k1=\[-1.0, 2.0\] \(joint 1\): allowed k1 > 0 \(Eq. 15\)$"):
+    with pytest.raises(ConfigError, match=r"^row 2: .*k1: -1.0 in \[-1.0, 2.0\] is out of range; allowed: k1 > 0 \(Eq. 15\)$"):
         make_policy("proposed", env, k1=np.array([[2.0, 2.0], [3.0, 3.0], [-1.0, 2.0]]))
     # coupled constraint w1 < 2 (a3 - 1) / pi: 0.509 at a3 = 1.8 (w1 = 0.5 passes), 0.318 at a3 = 1.5
     with pytest.raises(ConfigError, match=r"^row 1: .*w1=0.4: allowed 0 <= w1 < 2 \(a3 - 1\) / pi = 0.31831"):

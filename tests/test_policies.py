@@ -90,7 +90,7 @@ def test_register_policy(env, clean_registry):
 def test_overrides_and_bad_overrides(env):
     policy = make_policy("proposed", env, k1=3.0, boundary_layer=0.05)
     assert policy.config.reaching.k1 == 3.0 and policy.config.boundary_layer == 0.05
-    with pytest.raises(ConfigError, match=r"h4=0.1: allowed h4 > 2/pi"):
+    with pytest.raises(ConfigError, match=r"h4: 0.1 is out of range; allowed: h4 > 0.63662 \(h4 > 2/pi, Eq. 16\)"):
         make_policy("proposed", env, h4=0.1)
 
 

@@ -31,36 +31,40 @@ the leakage bounds them, which is what makes Eq. (30) hold.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
-from ._util import Gain, check, set_arrays
+from smc_gym.config_io import bounded, check_bounds
+
+from ._util import Gain, set_arrays
 
 __all__ = ["AdaptiveLaw"]
 
 _NAMES = ("p1", "p2", "p3", "m1", "m2", "m3")
 
 
+_RATE = bounded(0.0, None, "", lo_open=True, note="Eq. 19")  #: the range of every gain of the law
+
+
 @dataclass(frozen=True)
 class AdaptiveLaw:
     """Adaptive law of Eq. (19) and compensation of Eq. (20); defaults are the paper's gains."""
 
-    p1: Gain = 0.008  #: adaptation rate of v1_hat, > 0
-    p2: Gain = 0.008  #: adaptation rate of v2_hat, > 0
-    p3: Gain = 0.008  #: adaptation rate of v3_hat, > 0
-    m1: Gain = 0.01  #: leakage of v1_hat, > 0
-    m2: Gain = 0.01  #: leakage of v2_hat, > 0
-    m3: Gain = 0.01  #: leakage of v3_hat, > 0
+    p1: Gain = field(default=0.008, metadata=_RATE)  #: adaptation rate of v1_hat
+    p2: Gain = field(default=0.008, metadata=_RATE)  #: adaptation rate of v2_hat
+    p3: Gain = field(default=0.008, metadata=_RATE)  #: adaptation rate of v3_hat
+    m1: Gain = field(default=0.01, metadata=_RATE)  #: leakage of v1_hat
+    m2: Gain = field(default=0.01, metadata=_RATE)  #: leakage of v2_hat
+    m3: Gain = field(default=0.01, metadata=_RATE)  #: leakage of v3_hat
 
     #: search ranges for tuners (lower, upper, log, constraint); see :mod:`.schema`
     SEARCH: ClassVar[dict] = {name: (1e-4, 1.0, True, f"{name} > 0 (Eq. 19)") for name in _NAMES}
 
     def __post_init__(self) -> None:
+        check_bounds(self, "adaptive")
         a = set_arrays(self, "adaptive", _NAMES)
-        for name in _NAMES:
-            check("adaptive", name, getattr(self, name), a[name], lambda v: v > 0, f"{name} > 0 (Eq. 19)")
         # p_k and p_k m_k of Eq. (19), stacked like v_hat: (3, 2)
         object.__setattr__(self, "_p", np.stack([a["p1"], a["p2"], a["p3"]]))
         object.__setattr__(self, "_pm", np.stack([a["p1"] * a["m1"], a["p2"] * a["m2"], a["p3"] * a["m3"]]))

@@ -14,12 +14,14 @@ Stateless: predict returns ``None`` as the state.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 from smc_gym.envs import OBS_DDQD, OBS_DQ, OBS_E, OBS_EDOT, OBS_Q
 
-from ._util import Gain, check, set_arrays
+from smc_gym.config_io import bounded, check_bounds
+
+from ._util import Gain, set_arrays
 from .base import ConfiguredPolicy
 from .env_access import env_attribute
 from .family import FamilyConfig
@@ -28,6 +30,7 @@ from .model import NominalModel
 __all__ = ["ComputedTorqueConfig", "ComputedTorquePolicy"]
 
 _W = "computed_torque"
+_HURWITZ = "Hurwitz: e'' + kd e' + kp e = 0"  #: where the gains' ranges come from
 
 
 @dataclass(frozen=True)
@@ -48,14 +51,15 @@ class ComputedTorqueConfig(FamilyConfig):
 
     name: str = "computed-torque"  #: controller name
     description: str = ""  #: one line for tables and plots
-    kp: Gain = 100.0  #: [1/s^2] proportional gain, omega_n^2
-    kd: Gain = 20.0  #: [1/s] derivative gain, 2 zeta omega_n
+    #: proportional gain, omega_n^2
+    kp: Gain = field(default=100.0, metadata=bounded(0.0, None, "1/s^2", lo_open=True, note=_HURWITZ))
+    #: derivative gain, 2 zeta omega_n
+    kd: Gain = field(default=20.0, metadata=bounded(0.0, None, "1/s", lo_open=True, note=_HURWITZ))
 
     def __post_init__(self) -> None:
-        a = set_arrays(self, _W, ("kp", "kd"))
         # e'' + kd e' + kp e = 0 is exponentially stable iff kp > 0 and kd > 0 (Routh-Hurwitz, 2nd order)
-        check(_W, "kp", self.kp, a["kp"], lambda v: v > 0, "kp > 0 [1/s^2] (Hurwitz: e'' + kd e' + kp e = 0)")
-        check(_W, "kd", self.kd, a["kd"], lambda v: v > 0, "kd > 0 [1/s] (Hurwitz: e'' + kd e' + kp e = 0)")
+        check_bounds(self, _W)
+        set_arrays(self, _W, ("kp", "kd"))
 
 
 class ComputedTorquePolicy(ConfiguredPolicy):

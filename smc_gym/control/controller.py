@@ -48,10 +48,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from smc_gym.config_io import ConfigError, from_mapping
+from smc_gym.config_io import ConfigError, bounded, check_bounds, from_mapping
 from smc_gym.dynamics import TwoLinkArm
 
-from ._util import Gain, check, gain_array
+from ._util import Gain, gain_array
 from .adaptive import AdaptiveLaw
 from .model import NominalModel
 from .reaching import REACHING_LAWS, ArctanReachingLaw, ReachingLaw
@@ -92,7 +92,8 @@ class ControllerConfig:
     surface: Surface = field(default_factory=FixedTimeSurface)  #: sliding surface
     reaching: ReachingLaw = field(default_factory=ArctanReachingLaw)  #: reaching law
     adaptive: AdaptiveLaw = field(default_factory=AdaptiveLaw)  #: Eq. (19)-(20)
-    boundary_layer: Gain = 0.0  #: [rad/s] 0: sign(s) in the compensation; > 0: sat(s / boundary_layer)
+    #: 0: sign(s) in the compensation; > 0: sat(s / boundary_layer)
+    boundary_layer: Gain = field(default=0.0, metadata=bounded(0.0, None, "rad/s", note="0 = sign(s), Remark 6"))
 
     #: search range of the top-level gain for tuners (lower, upper, log, constraint); see :mod:`.schema`
     SEARCH: ClassVar[dict] = {"boundary_layer": (0.0, 0.5, False, "boundary_layer >= 0 [rad/s] (Remark 6)")}
@@ -104,9 +105,8 @@ class ControllerConfig:
             raise ConfigError(f"reaching: expected one of {', '.join(REACHING_LAWS)}, got {self.reaching!r}")
         if not isinstance(self.adaptive, AdaptiveLaw):
             raise ConfigError(f"adaptive: expected an AdaptiveLaw, got {self.adaptive!r}")
-        bl = gain_array(self.boundary_layer, "boundary_layer", "controller")
-        check("controller", "boundary_layer", self.boundary_layer, bl, lambda v: v >= 0,
-              "boundary_layer >= 0 (0 = sign(s), Remark 6)")
+        check_bounds(self, "controller")
+        gain_array(self.boundary_layer, "boundary_layer", "controller")
 
     def tunable_parts(self) -> dict[str, Any]:
         """Section name -> part whose ``SEARCH`` ranges are tunable ("" = the config's own fields)."""

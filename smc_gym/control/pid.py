@@ -26,14 +26,16 @@ integrator and the feedback, which is what makes it the independent-joint baseli
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
 from smc_gym.envs import OBS_E, OBS_EDOT, OBS_Q
 
-from ._util import Gain, check, gain_array, set_arrays
+from smc_gym.config_io import bounded, check_bounds
+
+from ._util import Gain, gain_array, set_arrays
 from .base import ConfiguredPolicy
 from .env_access import env_attribute
 from .family import FamilyConfig
@@ -68,23 +70,24 @@ class PIDConfig(FamilyConfig):
 
     name: str = "pid"  #: controller name
     description: str = ""  #: one line for tables and plots
-    omega: Gain = 10.0  #: [rad/s] triple pole of the tuning rule (gains left None)
-    kp: Gain | None = None  #: [N m/rad] proportional gain; None: 3 J omega^2
-    ki: Gain | None = None  #: [N m/(rad s)] integral gain; None: J omega^3
-    kd: Gain | None = None  #: [N m s/rad] derivative gain; None: 3 J omega
-    integral_limit: Gain | None = None  #: [rad s] clamp of |z|; None: tau_max / ki
+    #: triple pole of the tuning rule (gains left None)
+    omega: Gain = field(default=10.0, metadata=bounded(0.0, None, "rad/s", lo_open=True, note="pole placement"))
+    #: proportional gain; None: 3 J omega^2
+    kp: Gain | None = field(default=None, metadata=bounded(0.0, None, "N m/rad", lo_open=True, note="or null"))
+    #: integral gain; None: J omega^3
+    ki: Gain | None = field(default=None, metadata=bounded(0.0, None, "N m/(rad s)", lo_open=True, note="or null"))
+    #: derivative gain; None: 3 J omega
+    kd: Gain | None = field(default=None, metadata=bounded(0.0, None, "N m s/rad", note="or null"))
+    #: clamp of |z|; None: tau_max / ki
+    integral_limit: Gain | None = field(default=None, metadata=bounded(0.0, None, "rad s", lo_open=True, note="or null"))
     gravity_compensation: bool = False  #: add G_hat(q)
 
     def __post_init__(self) -> None:
-        a = set_arrays(self, _W, ("omega",))
-        check(_W, "omega", self.omega, a["omega"], lambda v: v > 0, "omega > 0 [rad/s] (pole placement)")
-        for name, ok, allowed in (("kp", lambda v: v > 0, "kp > 0 [N m/rad] or null (pole placement)"),
-                                  ("ki", lambda v: v > 0, "ki > 0 [N m/(rad s)] or null (pole placement)"),
-                                  ("kd", lambda v: v >= 0, "kd >= 0 [N m s/rad] or null (pole placement)"),
-                                  ("integral_limit", lambda v: v > 0, "integral_limit > 0 [rad s] or null (tau_max / ki)")):
+        check_bounds(self, _W)
+        set_arrays(self, _W, ("omega",))
+        for name in ("kp", "ki", "kd", "integral_limit"):
             if getattr(self, name) is not None:
-                arr = set_arrays(self, _W, (name,))[name]
-                check(_W, name, getattr(self, name), arr, ok, allowed)
+                set_arrays(self, _W, (name,))
 
 
 def pole_placement_gains(inertia: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -28,12 +28,14 @@ pi/2 - arctan(x) rounds to 0 for x > ~1e16.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
-from ._util import Gain, check, set_arrays
+from smc_gym.config_io import bounded, check_bounds
+
+from ._util import Gain, set_arrays
 
 __all__ = [
     "REACHING_LAWS",
@@ -69,16 +71,10 @@ class NoBound:
     reason: str
 
 
-def _positive(obj, names, eq):
-    a = set_arrays(obj, _W, names)
-    for name in names:
-        if name.startswith("k"):
-            check(_W, name, getattr(obj, name), a[name], lambda v: v > 0, f"{name} > 0 ({eq})")
-    if "b1" in a:
-        check(_W, "b1", obj.b1, a["b1"], lambda v: v > 1, f"b1 > 1 ({eq})")
-    if "b2" in a:
-        check(_W, "b2", obj.b2, a["b2"], lambda v: (v > 0) & (v < 1), f"0 < b2 < 1 ({eq})")
-    return a
+def _positive(obj, names):
+    """The declared ranges (the paper's constraints, on the fields), then the gains as arrays."""
+    check_bounds(obj, _W)
+    return set_arrays(obj, _W, names)
 
 
 class _Law:
@@ -93,15 +89,17 @@ class ArctanReachingLaw(_Law):
     """The proposed arctangent-modulated reaching law, Eq. (15)-(16):
     s_dot = -(k1 |s|^b1 + k2 |s|^b2) sign(s) / N(s) - k3 s. Defaults: the paper's gains."""
 
-    k1: Gain = 2.0  #: k1 > 0
-    k2: Gain = 2.0  #: k2 > 0
-    k3: Gain = 2.0  #: [1/s] k3 > 0
-    b1: Gain = 1.5  #: b1 > 1
-    b2: Gain = 0.5  #: 0 < b2 < 1
-    h1: Gain = math.pi / 2  #: must be pi/2 (Eq. 16)
-    h2: Gain = 0.1  #: h2 > 0
-    h3: Gain = 0.6  #: 0 < h3 <= 1
-    h4: Gain = 0.7  #: h4 > 2/pi
+    k1: Gain = field(default=2.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 15"))
+    k2: Gain = field(default=2.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 15"))
+    k3: Gain = field(default=2.0, metadata=bounded(0.0, None, "1/s", lo_open=True, note="Eq. 15"))
+    b1: Gain = field(default=1.5, metadata=bounded(1.0, None, "", lo_open=True, note="Eq. 15"))
+    b2: Gain = field(default=0.5, metadata=bounded(0.0, 1.0, "", lo_open=True, hi_open=True, note="Eq. 15"))
+    #: must be pi/2 (to 1e-12)
+    h1: Gain = field(default=math.pi / 2, metadata=bounded(math.pi / 2 - 1e-12, math.pi / 2 + 1e-12, "",
+                                                           note="h1 = pi/2, Eq. 16"))
+    h2: Gain = field(default=0.1, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 16"))
+    h3: Gain = field(default=0.6, metadata=bounded(0.0, 1.0, "", lo_open=True, note="Eq. 16"))
+    h4: Gain = field(default=0.7, metadata=bounded(2 / math.pi, None, "", lo_open=True, note="h4 > 2/pi, Eq. 16"))
 
     kind: ClassVar[str] = "arctan"
     #: search ranges for tuners (lower, upper, log, constraint); see :mod:`.schema`
@@ -117,12 +115,7 @@ class ArctanReachingLaw(_Law):
     }
 
     def __post_init__(self) -> None:
-        a = _positive(self, ("k1", "k2", "k3", "b1", "b2", "h1", "h2", "h3", "h4"), "Eq. 15")
-        check(_W, "h1", self.h1, a["h1"], lambda v: np.abs(v - math.pi / 2) <= 1e-12,
-              f"h1 = pi/2 = {math.pi / 2!r} (Eq. 16)")
-        check(_W, "h2", self.h2, a["h2"], lambda v: v > 0, "h2 > 0 (Eq. 16)")
-        check(_W, "h3", self.h3, a["h3"], lambda v: (v > 0) & (v <= 1), "0 < h3 <= 1 (Eq. 16)")
-        check(_W, "h4", self.h4, a["h4"], lambda v: v > 2 / math.pi, f"h4 > 2/pi = {2 / math.pi:.6g} (Eq. 16)")
+        _positive(self, ("k1", "k2", "k3", "b1", "b2", "h1", "h2", "h3", "h4"))
 
     def N(self, s: np.ndarray) -> np.ndarray:
         """N(s) = (h1 - arctan(h2 |s|^h3)) h4 of Eq. (16), always in (0, h4 pi/2]."""
@@ -147,9 +140,9 @@ class ArctanReachingLaw(_Law):
 class PowerRateReachingLaw(_Law):
     """Controller 2's reaching law, Eq. (52): s_dot = -k2 |s|^b2 sign(s) - k3 s."""
 
-    k2: Gain = 2.0  #: k2 > 0
-    k3: Gain = 2.0  #: [1/s] k3 > 0
-    b2: Gain = 0.5  #: 0 < b2 < 1
+    k2: Gain = field(default=2.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 52"))
+    k3: Gain = field(default=2.0, metadata=bounded(0.0, None, "1/s", lo_open=True, note="Eq. 52"))
+    b2: Gain = field(default=0.5, metadata=bounded(0.0, 1.0, "", lo_open=True, hi_open=True, note="Eq. 52"))
 
     kind: ClassVar[str] = "power_rate"
     #: search ranges for tuners (lower, upper, log, constraint); see :mod:`.schema`
@@ -160,7 +153,7 @@ class PowerRateReachingLaw(_Law):
     }
 
     def __post_init__(self) -> None:
-        _positive(self, ("k2", "k3", "b2"), "Eq. 52")
+        _positive(self, ("k2", "k3", "b2"))
 
     def fixed_time_inputs(self) -> NoBound:
         """No bound: Eq. (52) lacks the |s|^b1 term that Eq. (41) needs (k10 = 0 in Eq. 33)."""
@@ -177,12 +170,12 @@ class VariableRateReachingLaw(_Law):
     F(s) = f3 arccot(f2 |s|^f1). f1 = 0.5, f2 = 1, f3 = 1 by default (ref. [35]'s values are not given;
     docs/design.md section 2)."""
 
-    k2: Gain = 2.0  #: k2 > 0
-    k3: Gain = 2.0  #: [1/s] k3 > 0
-    b2: Gain = 0.5  #: 0 < b2 < 1
-    f1: Gain = 0.5  #: 0 < f1 <= 1
-    f2: Gain = 1.0  #: f2 > 0
-    f3: Gain = 1.0  #: f3 > 2/pi
+    k2: Gain = field(default=2.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 55"))
+    k3: Gain = field(default=2.0, metadata=bounded(0.0, None, "1/s", lo_open=True, note="Eq. 55"))
+    b2: Gain = field(default=0.5, metadata=bounded(0.0, 1.0, "", lo_open=True, hi_open=True, note="Eq. 55"))
+    f1: Gain = field(default=0.5, metadata=bounded(0.0, 1.0, "", lo_open=True, note="Eq. 55"))
+    f2: Gain = field(default=1.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 55"))
+    f3: Gain = field(default=1.0, metadata=bounded(2 / math.pi, None, "", lo_open=True, note="f3 > 2/pi, Eq. 55"))
 
     kind: ClassVar[str] = "variable_rate"
     #: search ranges for tuners (lower, upper, log, constraint); see :mod:`.schema`
@@ -196,10 +189,7 @@ class VariableRateReachingLaw(_Law):
     }
 
     def __post_init__(self) -> None:
-        a = _positive(self, ("k2", "k3", "b2", "f1", "f2", "f3"), "Eq. 55")
-        check(_W, "f1", self.f1, a["f1"], lambda v: (v > 0) & (v <= 1), "0 < f1 <= 1 (Eq. 55)")
-        check(_W, "f2", self.f2, a["f2"], lambda v: v > 0, "f2 > 0 (Eq. 55)")
-        check(_W, "f3", self.f3, a["f3"], lambda v: v > 2 / math.pi, f"f3 > 2/pi = {2 / math.pi:.6g} (Eq. 55)")
+        _positive(self, ("k2", "k3", "b2", "f1", "f2", "f3"))
 
     def F(self, s: np.ndarray) -> np.ndarray:
         """F(s) = f3 arccot(f2 |s|^f1) of Eq. (55), always in (0, f3 pi/2]."""
@@ -223,10 +213,10 @@ class DoublePowerReachingLaw(_Law):
     """Controller 4's double-power reaching law, Eq. (57): s_dot = -k1 |s|^b1 sign(s) - k2 |s|^b2 sign(s)
     (no linear k3 term)."""
 
-    k1: Gain = 2.0  #: k1 > 0
-    k2: Gain = 2.0  #: k2 > 0
-    b1: Gain = 1.5  #: b1 > 1
-    b2: Gain = 0.5  #: 0 < b2 < 1
+    k1: Gain = field(default=2.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 57"))
+    k2: Gain = field(default=2.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 57"))
+    b1: Gain = field(default=1.5, metadata=bounded(1.0, None, "", lo_open=True, note="Eq. 57"))
+    b2: Gain = field(default=0.5, metadata=bounded(0.0, 1.0, "", lo_open=True, hi_open=True, note="Eq. 57"))
 
     kind: ClassVar[str] = "double_power"
     #: search ranges for tuners (lower, upper, log, constraint); see :mod:`.schema`
@@ -238,7 +228,7 @@ class DoublePowerReachingLaw(_Law):
     }
 
     def __post_init__(self) -> None:
-        _positive(self, ("k1", "k2", "b1", "b2"), "Eq. 57")
+        _positive(self, ("k1", "k2", "b1", "b2"))
 
     def fixed_time_inputs(self) -> ReachingBoundInputs:
         """Eq. (57) is Eq. (26)'s form with k4 = k1, k5 = k2 and no linear term (k3 = 0)."""

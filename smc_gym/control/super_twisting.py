@@ -39,6 +39,8 @@ import numpy as np
 
 from smc_gym.envs import OBS_DDQD, OBS_DQ, OBS_E, OBS_EDOT, OBS_Q
 
+from smc_gym.config_io import bounded, check_bounds
+
 from ._util import Gain, check, set_arrays
 from .base import ConfiguredPolicy
 from .env_access import env_attribute
@@ -78,13 +80,16 @@ class SuperTwistingConfig(FamilyConfig):
     name: str = "super-twisting"  #: controller name
     description: str = ""  #: one line for tables and plots
     surface: LinearSurface = field(default_factory=lambda: LinearSurface(c1=10.0))  #: s = e_dot + c1 e
-    k1: Gain = 7.0  #: [rad^(1/2)/s^(3/2)] gain of -k1 |s|^(1/2) sign(s)
-    k2: Gain = 6.0  #: [rad/s^3] gain of z_dot = -k2 sign(s)
-    L: Gain = 3.0  #: [rad/s^3] design bound on |d_dot|, d = M^-1 tau_d
+    #: gain of -k1 |s|^(1/2) sign(s); and k1 >= sqrt(4 L (k2 + L) / (k2 - L)) (Levant 1998)
+    k1: Gain = field(default=7.0, metadata=bounded(0.0, None, "rad^(1/2)/s^(3/2)", lo_open=True, note="Levant 1998"))
+    #: gain of z_dot = -k2 sign(s); and k2 > L (Levant 1998)
+    k2: Gain = field(default=6.0, metadata=bounded(0.0, None, "rad/s^3", lo_open=True, note="Levant 1998"))
+    #: design bound on |d_dot|, d = M^-1 tau_d
+    L: Gain = field(default=3.0, metadata=bounded(0.0, None, "rad/s^3", lo_open=True))
 
     def __post_init__(self) -> None:
+        check_bounds(self, _W)
         a = set_arrays(self, _W, ("k1", "k2", "L"))
-        check(_W, "L", self.L, a["L"], lambda v: v > 0, "L > 0 [rad/s^3]")
         check(_W, "k2", self.k2, a["k2"], lambda v: v > a["L"], f"k2 > L = {_fmt(a['L'])} (Levant 1998)")
         k1_min = levant_k1_min(a["k2"], a["L"])
         check(_W, "k1", self.k1, a["k1"], lambda v: v >= k1_min,

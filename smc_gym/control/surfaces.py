@@ -47,10 +47,12 @@ Departures from the paper, and why:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
+
+from smc_gym.config_io import bounded, check_bounds
 
 from ._util import Gain, check, set_arrays
 from .reaching import NoBound
@@ -73,15 +75,15 @@ __all__ = ["SURFACES", "FixedTimeSurface", "LinearSurface", "NonsingularTerminal
 class LinearSurface:
     """Linear sliding surface s = e_dot + c1 e, Eq. (54) (controller 3) and Eq. (56) (controller 4)."""
 
-    c1: Gain = 1.0  #: [1/s] c1 > 0
+    c1: Gain = field(default=1.0, metadata=bounded(0.0, None, "1/s", lo_open=True, note="Eq. 54"))
 
     kind: ClassVar[str] = "linear"
     #: search ranges for tuners (lower, upper, log, constraint); see :mod:`.schema`
     SEARCH: ClassVar[dict] = {"c1": (0.1, 50.0, True, "c1 > 0 (Eq. 54)")}
 
     def __post_init__(self) -> None:
-        a = set_arrays(self, "surface", ("c1",))
-        check("surface", "c1", self.c1, a["c1"], lambda v: v > 0, "c1 > 0 (Eq. 54)")
+        check_bounds(self, "surface")
+        set_arrays(self, "surface", ("c1",))
 
     def fixed_time_inputs(self) -> NoBound:
         """No fixed-time bound: on s = 0 the error decays exponentially, e_dot = -c1 e."""
@@ -185,14 +187,16 @@ class FixedTimeSurface(_Piecewise):
     Defaults are the paper's Case 1 gains.
     """
 
-    c1: Gain = 1.0  #: [1/s] c1 > 0
-    c2: Gain = 1.0  #: c2 > 0
-    c3: Gain = 1.0  #: c3 > 0
-    a1: Gain = 1.8  #: a1 > 1 (paper: 9/5)
-    a2: Gain = 5.0 / 9.0  #: 0.5 < a2 < 1
-    a3: Gain = 1.8  #: 1 < a3 < 2
-    w1: Gain = 0.4  #: 0 <= w1 < 2 (a3 - 1) / pi
-    mu: Gain = 0.01  #: [rad] mu > 0, half-width of the inner branch
+    c1: Gain = field(default=1.0, metadata=bounded(0.0, None, "1/s", lo_open=True, note="Eq. 4"))
+    c2: Gain = field(default=1.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 4"))
+    c3: Gain = field(default=1.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 4"))
+    a1: Gain = field(default=1.8, metadata=bounded(1.0, None, "", lo_open=True, note="Eq. 4"))  #: paper: 9/5
+    a2: Gain = field(default=5.0 / 9.0, metadata=bounded(0.5, 1.0, "", lo_open=True, hi_open=True, note="Eq. 5"))
+    a3: Gain = field(default=1.8, metadata=bounded(1.0, 2.0, "", lo_open=True, hi_open=True, note="Eq. 5"))
+    #: and w1 < 2 (a3 - 1) / pi (Eq. 5), below 2/pi since a3 < 2
+    w1: Gain = field(default=0.4, metadata=bounded(0.0, 2.0 / math.pi, "", hi_open=True, note="w1 < 2 (a3 - 1) / pi, Eq. 5"))
+    #: half-width of the inner branch
+    mu: Gain = field(default=0.01, metadata=bounded(0.0, None, "rad", lo_open=True, note="Eq. 5"))
 
     kind: ClassVar[str] = "nonsingular_fixed_time"
     #: search ranges for tuners (lower, upper, log, constraint[, coupled]); see :mod:`.schema`
@@ -209,16 +213,11 @@ class FixedTimeSurface(_Piecewise):
 
     def __post_init__(self) -> None:
         w = "surface"
+        check_bounds(self, w)
         a = set_arrays(self, w, ("c1", "c2", "c3", "a1", "a2", "a3", "w1", "mu"))
-        for name in ("c1", "c2", "c3"):
-            check(w, name, getattr(self, name), a[name], lambda v: v > 0, f"{name} > 0 (Eq. 4)")
-        check(w, "a1", self.a1, a["a1"], lambda v: v > 1, "a1 > 1 (Eq. 4)")
-        check(w, "a2", self.a2, a["a2"], lambda v: (v > 0.5) & (v < 1), "0.5 < a2 < 1 (Eq. 5)")
-        check(w, "a3", self.a3, a["a3"], lambda v: (v > 1) & (v < 2), "1 < a3 < 2 (Eq. 5)")
         w1_max = 2.0 * (a["a3"] - 1.0) / math.pi
         check(w, "w1", self.w1, a["w1"], lambda v: (v >= 0) & (v < w1_max),
               f"0 <= w1 < 2 (a3 - 1) / pi = {_fmt(w1_max)} (Eq. 5)")
-        check(w, "mu", self.mu, a["mu"], lambda v: v > 0, "mu > 0 (Eq. 5)")
         n1, n2 = fixed_time_coefficients(a["a2"], a["a3"], a["w1"], a["mu"])
         self._init_phi(a["a2"], a["mu"], n1, n2, a["a3"], a["w1"])
         object.__setattr__(self, "_a1m1", a["a1"] - 1.0)
@@ -252,10 +251,10 @@ class NonsingularTerminalSurface(_Piecewise):
     phi = sig^a2(e) for |e| >= mu, r1 e + r2 |e|^2 sign(e) inside, r1 = (2 - a2) mu^(a2-1),
     r2 = (a2 - 1) mu^(a2-2) (docs/design.md section 2). Defaults are the paper's gains."""
 
-    c1: Gain = 1.0  #: [1/s] c1 > 0
-    c3: Gain = 1.0  #: c3 > 0
-    a2: Gain = 5.0 / 9.0  #: 0.5 < a2 < 1
-    mu: Gain = 0.01  #: [rad] mu > 0
+    c1: Gain = field(default=1.0, metadata=bounded(0.0, None, "1/s", lo_open=True, note="Eq. 50"))
+    c3: Gain = field(default=1.0, metadata=bounded(0.0, None, "", lo_open=True, note="Eq. 50"))
+    a2: Gain = field(default=5.0 / 9.0, metadata=bounded(0.5, 1.0, "", lo_open=True, hi_open=True, note="Eq. 51"))
+    mu: Gain = field(default=0.01, metadata=bounded(0.0, None, "rad", lo_open=True, note="Eq. 51"))
 
     kind: ClassVar[str] = "nonsingular_terminal"
     #: search ranges for tuners (lower, upper, log, constraint); see :mod:`.schema`
@@ -268,11 +267,8 @@ class NonsingularTerminalSurface(_Piecewise):
 
     def __post_init__(self) -> None:
         w = "surface"
+        check_bounds(self, w)
         a = set_arrays(self, w, ("c1", "c3", "a2", "mu"))
-        for name in ("c1", "c3"):
-            check(w, name, getattr(self, name), a[name], lambda v: v > 0, f"{name} > 0 (Eq. 50)")
-        check(w, "a2", self.a2, a["a2"], lambda v: (v > 0.5) & (v < 1), "0.5 < a2 < 1 (Eq. 51)")
-        check(w, "mu", self.mu, a["mu"], lambda v: v > 0, "mu > 0 (Eq. 51)")
         r1, r2 = terminal_coefficients(a["a2"], a["mu"])
         self._init_phi(a["a2"], a["mu"], r1, r2, np.full(2, 2.0), np.zeros(2))
 
