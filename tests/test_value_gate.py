@@ -24,11 +24,12 @@ def _roots() -> list[type]:
     from smc_gym.control.reaching import REACHING_LAWS
     from smc_gym.control.registry import FAMILIES, family_of
     from smc_gym.control.surfaces import SURFACES
+    from smc_gym.envs.episode import ScalarOptions
     from smc_gym.policies.agents import DeploySpec
     from smc_gym.rl.config import HYPERPARAMS, AgentConfig
     from smc_gym.scenarios import Scenario
 
-    return [Scenario, AgentConfig, *HYPERPARAMS.values(), DeploySpec, *(family_of(f)[0] for f in FAMILIES),
+    return [Scenario, AgentConfig, *HYPERPARAMS.values(), DeploySpec, ScalarOptions, *(family_of(f)[0] for f in FAMILIES),
             *SURFACES.values(), *REACHING_LAWS.values(), AdaptiveLaw]
 
 
@@ -78,7 +79,7 @@ def test_the_walk_finds_every_kind_of_config():
             "EvaluationConfig", "RandomizeConfig", "Distribution", "PlantDistribution", "AgentConfig", "PolicyKwargs",
             "PPOParams", "SACParams", "TD3Params", "DeploySpec", "ControllerConfig", "PIDConfig",
             "ComputedTorqueConfig", "SuperTwistingConfig", "FixedTimeSurface", "LinearSurface",
-            "ArctanReachingLaw", "DoublePowerReachingLaw", "AdaptiveLaw"} <= names
+            "ArctanReachingLaw", "DoublePowerReachingLaw", "AdaptiveLaw", "ScalarOptions"} <= names
 
 
 @pytest.mark.parametrize("cls", [_param(c) for c in config_classes()])

@@ -27,21 +27,34 @@ effect option given (p and the four below it) under its key, with the value appl
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config_io import ConfigError, field_range
+from ..config_io import ConfigError, bounded, field_range
 from ..dynamics import ArmParams, _lumped
 from ..scenarios import MAX_DELAY, Scenario, _params
 
 #: keys reset(options=...) accepts; each applies to that reset only
 RESET_OPTIONS = ("q0", "dq0", "p", "disturbance_scale", "noise_scale", "friction_scale", "delay_steps")
 _WIDTH = {"q0": 2, "dq0": 2, "p": 5}
-#: (lowest, highest) of the scalar options; delay_steps: integers [steps], the scales [-]
-OPTION_RANGES = {"disturbance_scale": (0.0, 1e3), "noise_scale": (0.0, 1e3), "friction_scale": (0.0, 1e3),
-                 "delay_steps": (0, MAX_DELAY)}
+
+
+@dataclass(frozen=True)
+class ScalarOptions:
+    """The scalar reset options, each with its declared range (the value gate's idiom; the checks below read
+    it): the scales multiply the scenario's value, delay_steps replaces it."""
+
+    disturbance_scale: float = field(default=1.0, metadata=bounded(0.0, 1e3, "-"))  #: tau_d(t) -> v tau_d(t)
+    noise_scale: float = field(default=1.0, metadata=bounded(0.0, 1e3, "-"))  #: sigma_q, sigma_dq x v
+    friction_scale: float = field(default=1.0, metadata=bounded(0.0, 1e3, "-"))  #: viscous and Coulomb x v
+    delay_steps: int = field(default=0, metadata=bounded(0, MAX_DELAY, "steps"))  #: actuator delay k
+
+
+#: (lowest, highest) of the scalar options (ScalarOptions); delay_steps: integers [steps], the scales [-]
+OPTION_RANGES = {f.name: f.metadata["range"] for f in dataclasses.fields(ScalarOptions)}
 #: the effect options (reported in the reset's info)
 EFFECT_OPTIONS = ("p", *OPTION_RANGES)
 
