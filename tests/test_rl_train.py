@@ -196,7 +196,7 @@ def test_malformed_config_exits_2(tmp_path, capsys):
 @pytest.mark.parametrize("data,match", [
     ({"algo": "sac", "learning_rate": 0.001}, "learning_rate: unknown key"),
     ({"algo": "sac", "hyperparams": {"n_epochs": 3}}, "n_epochs: unknown key"),
-    ({"algo": "sac", "beta": 3.0}, "beta=3.0"),
+    ({"algo": "sac", "beta": 3.0}, "beta: 3.0 is out of range; allowed: 0 <= beta <= 1"),
     ({"algo": "sac", "hyperparams": {"gamma": "high"}}, "hyperparams.gamma"),
     ({"algo": "ppo"}, "is for algo 'ppo'"),
     ({"algo": "sac", "scenario": "no-such-scenario"}, "no-such-scenario"),
@@ -295,6 +295,9 @@ def test_hostile_hyperparameters_exit_2_before_training(tmp_path, capsys, monkey
     if match.endswith("=inf") or match.endswith("=-inf"):  # config_io's finiteness gate words it its own way
         name, value = match.split("=")
         match = f"{name}: expected a finite number, got {value}"
+    elif "=" in match and match.split("=")[1][:1] in "-0123456789":  # a declared range (config_io.bounded)
+        name, value = match.split("=")
+        match = f"{name}: {value} is out of range; allowed: "
     _bad(tmp_path, capsys, ["--algo", algo, "--config", str(cfg)], match)
 
 
