@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config_io import ConfigError, bounded
+from .config_io import ConfigError, bounded, check_bounds
 
 Pair = tuple[float, float]
 SIN_Q2_MIN = 0.3  #: [-] the smallest |sin q2| an end-effector path may reach (about 17.5 deg from a singularity)
@@ -86,6 +86,7 @@ class ReferenceConfig:
     def __post_init__(self) -> None:
         if self.kind not in REFERENCE_KINDS:
             raise ConfigError(f"reference.kind={self.kind!r}: allowed: {', '.join(REFERENCE_KINDS)}")
+        check_bounds(self, "reference")
         if self.kind in ("point-to-point", "waypoints", "chirp") and not self.duration > 0:
             raise ConfigError(f"reference.duration={self.duration}: must be > 0 s")
         if self.kind == "multisine" and not 0 < self.band[0] <= self.band[1]:

@@ -273,7 +273,7 @@ def _code(name: str) -> str:
 def _seeds_lines(controllers: Sequence[str]) -> list[str]:
     """How many training seeds each trained agent among ``controllers`` ran here: the one make_policy deploys
     (agents/<name>/default_seed.txt) of the seeds it has; [] when no trained agent ran."""
-    from .rl import deploy
+    from .policies import agents as deploy
 
     parts = []
     for c in controllers:

@@ -127,7 +127,7 @@ def _is_agent(policy: Any) -> bool:
 
 def _seed_folder(name: str, train_seed: int | None) -> Path | None:
     """The folder of agent ``name`` (a path, or AGENTS_DIR/<name>) for ``train_seed``; None if absent."""
-    from .rl import deploy as _deploy
+    from .policies import agents as _deploy
 
     folder = Path(name) if Path(name).is_dir() else Path(_deploy.AGENTS_DIR) / str(name)
     if (folder / "agent.json").is_file():

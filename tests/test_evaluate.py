@@ -342,13 +342,13 @@ BAD = {
                            "unknown controller 'nope'; known: computed-torque, "),
     "malformed yaml": (lambda t: ["--scenarios", _yaml(t, "name: x\nhorizon: [1, 2\ndt: 0.001\n")], "line 3, column"),
     "unknown key": (lambda t: ["--scenarios", _yaml(t, "name: x\nhorizonn: 1.0\n")], "horizonn: unknown key"),
-    "out of range in yaml": (lambda t: ["--scenarios", _yaml(t, "name: x\ndt: -0.001\n")], "dt=-0.001"),
+    "out of range in yaml": (lambda t: ["--scenarios", _yaml(t, "name: x\ndt: -0.001\n")], "dt: -0.001 is out of range"),
     "malformed controller yaml": (lambda t: ["--controllers", _yaml(t, "name: c\nsurface: {kind: linear\n", "c.yaml")],
                                   "malformed YAML"),
     "out of range controller gain": (lambda t: ["--controllers", _yaml(t, "name: c\nsurface: {kind: linear, c1: -1.0}\n",
                                                                        "c.yaml")], "c1"),
     "out of range seeds": (lambda t: ["--seeds", "0"], "--seeds 0: allowed 1..1000"),
-    "out of range horizon": (lambda t: ["--horizon", "-1"], "horizon=-1.0"),
+    "out of range horizon": (lambda t: ["--horizon", "-1"], "horizon: -1.0 is out of range"),
     "out of range threshold": (lambda t: ["--settle-threshold", "0"], "--settle-threshold=0.0"),
     "not a number": (lambda t: ["--seeds", "many"], "invalid int value: 'many'"),
     "unknown option": (lambda t: ["--bogus"], "unrecognized arguments: --bogus"),
@@ -505,7 +505,7 @@ def test_table1_radians_reading_as_printed(tmp_path):
 
 # --- training seeds and the tuned table -------------------------------------------------------------
 def test_every_training_seed_runs_and_the_agent_is_one_entry(tmp_path):
-    from smc_gym.rl.deploy import AGENTS_DIR, agent_seeds
+    from smc_gym.policies.agents import AGENTS_DIR, agent_seeds
 
     seeds = agent_seeds(AGENTS_DIR / "residual-sac")
     if len(seeds) < 2:

@@ -130,7 +130,7 @@ def test_figures_are_written_and_byte_identical(tmp_path):
 
 def test_robustness_md_says_how_many_training_seeds_each_agent_ran():
     from smc_gym import robustness
-    from smc_gym.rl import deploy
+    from smc_gym.policies import agents as deploy
 
     rows = [{"controller": c, "param": "arm_scale", "value": 1.0, "seed": 0, "joint": j, "rmse_deg": 1.0,
              "terminated": False} for c in ("pid", "ppo") for j in (1, 2)]

@@ -1,6 +1,6 @@
 """SB3 callbacks: a tqdm progress bar and the periodic tracking evaluation that keeps the best model.
 
-The evaluation runs the *deployed* agent (:class:`~smc_gym.rl.deploy.AgentPolicy`: the current
+The evaluation runs the *deployed* agent (:class:`~smc_gym.policies.agents.AgentPolicy`: the current
 network, a frozen copy of the normalization statistics and, for residual agents, a fresh base policy)
 for one deterministic episode of each evaluation scenario (a one-row native vector env, acting at every
 control period) through :func:`smc_gym.closed_loop.closed_loop`, and scores it like the evaluator: RMSE
@@ -27,8 +27,9 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from .config import AgentConfig
-from .actor import MlpActor
-from .deploy import AgentPolicy, DeploySpec, ObsNormalizer, write_deploy_files
+from ..policies.actor import MlpActor
+from ..policies.agents import AgentPolicy, DeploySpec, ObsNormalizer, write_deploy_files
+from .algorithms import actor_from_model
 
 
 def tracking_metrics(rmse_deg: np.ndarray, aae_deg: np.ndarray) -> dict[str, float]:
@@ -158,7 +159,7 @@ class TrackingEvalCallback(BaseCallback):
         return ObsNormalizer.from_vecnormalize(self.vecnormalize) if self.vecnormalize is not None else None
 
     def _actor(self) -> MlpActor:
-        return MlpActor.from_model(self.model, self.config.algo, self.config.policy_kwargs.activation_fn)
+        return actor_from_model(self.model, self.config.algo, self.config.policy_kwargs.activation_fn)
 
     def policy_now(self, env: Any) -> AgentPolicy:
         """The deployed agent as it would be written now (numpy actor, frozen statistics, fresh base)."""
