@@ -1,6 +1,7 @@
 """Test-suite settings. Hypothesis runs derandomized by default, so a run is reproducible (CI sees the
 same examples every time); HYPOTHESIS_PROFILE=explore draws fresh examples to hunt for new failures."""
 import os
+from pathlib import Path
 
 import matplotlib
 from hypothesis import settings
@@ -10,6 +11,9 @@ matplotlib.use("Agg")
 settings.register_profile("repro", derandomize=True, deadline=None)
 settings.register_profile("explore", derandomize=False, deadline=None, max_examples=1000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repro"))
+
+#: the repository's root (this file is tests/conftest.py); test modules in any folder import it from here
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def killed_at_step(k: int, exchange: bool, write) -> None:

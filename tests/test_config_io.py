@@ -18,6 +18,8 @@ from smc_gym.config_io import (
     load_yaml,
 )
 
+from conftest import ROOT
+
 
 @dataclass(frozen=True)
 class Inner:
@@ -195,9 +197,8 @@ def test_every_shipped_config_loads():
 
 
 def test_data_dirs_in_a_checkout_are_the_top_level_folders():
-    root = Path(__file__).resolve().parent.parent
-    assert config_io._data_dir("SMC_GYM_TEST_UNSET_DIR", "configs", "_configs") == root / "configs"
-    assert config_io._data_dir("SMC_GYM_TEST_UNSET_DIR", "agents", "_agents") == root / "agents"
+    assert config_io._data_dir("SMC_GYM_TEST_UNSET_DIR", "configs", "_configs") == ROOT / "configs"
+    assert config_io._data_dir("SMC_GYM_TEST_UNSET_DIR", "agents", "_agents") == ROOT / "agents"
 
 
 def test_data_dir_env_var_wins(monkeypatch, tmp_path):

@@ -20,7 +20,8 @@ import pytest
 from smc_gym import cli
 from smc_gym.errors import UserError
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 #: the console script's own code (the wrapper pip writes for ``smc-gym = "smc_gym.cli:main"``)
 CONSOLE = [sys.executable, "-c", "import sys; from smc_gym.cli import main; sys.exit(main())"]
 

@@ -5,7 +5,8 @@ The browser tests skip with a reason where /usr/bin/chromium or playwright is mi
 SMC_GYM_REQUIRE_BROWSER=1 (.ci/run sets it after installing chromium). ``check_page`` is the checker; a page
 broken in one of several ways must make it report a problem (test_broken_page_fails_the_check).
 
-Regenerate the README's screenshot: ``python tests/test_page.py leaderboard/index.html leaderboard/page.png``.
+Regenerate the README's screenshot (tests/ on the path for conftest):
+``PYTHONPATH=tests python tests/leaderboard/test_page.py leaderboard/index.html leaderboard/page.png``.
 """
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ import pytest
 
 from smc_gym.leaderboard import page as lp
 
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import ROOT
+
 BOARD = ROOT / "leaderboard"
 CHROMIUM = Path("/usr/bin/chromium")
 #: the flags of /work/.library/env/machines/python.md: no background traffic on a closed network

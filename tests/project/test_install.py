@@ -3,15 +3,15 @@ install the project from scratch, .ci/run and the README's Quick start, install 
 (a range alone makes pip pull the newest torch, on Linux a CUDA build of several GB)."""
 import re
 import shlex
-from pathlib import Path
 
 import pytest
 from packaging.requirements import Requirement
 from packaging.version import Version
 
+from conftest import ROOT
+
 tomllib = pytest.importorskip("tomllib")
 
-ROOT = Path(__file__).resolve().parent.parent
 TESTED = Version("2.13.0")
 
 

@@ -22,7 +22,9 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "smc_gym"
+from conftest import ROOT
+
+PACKAGE = ROOT / "smc_gym"
 
 #: known cycles, each with the reason why it is allowed (none today); the test fails when one is gone, so
 #: an entry is removed with its fix.

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import ROOT
+
 DATA = {"configs": "smc_gym/_configs", "agents": "smc_gym/_agents"}  #: repository folder -> place in the wheel
 SKIP_SLOW = os.environ.get("SMC_GYM_SKIP_SLOW", "") not in ("", "0")
 

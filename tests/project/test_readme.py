@@ -1,13 +1,13 @@
 """The README's generated blocks (python -m smc_gym.readme): built from leaderboard.md and bench.md, and
 current in this checkout."""
 import shutil
-from pathlib import Path
 
 import pytest
 
 from smc_gym import readme
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 
 LEADERBOARD = """# smc-gym leaderboard
 

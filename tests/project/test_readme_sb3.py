@@ -1,14 +1,15 @@
 """The README's "Your own SB3 script" runs as written, shrunk to a tiny budget, with every warning an
 error (no Monitor warning from evaluate_policy). Also the command behind the README's thread timing:
 
-    python tests/test_readme_sb3.py --threads N --steps 4096    # prints the training time of the snippet
+    PYTHONPATH=tests python tests/project/test_readme_sb3.py --threads N --steps 4096    # prints the snippet's training time
 """
 import re
 import subprocess
 import sys
-from pathlib import Path
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+from conftest import ROOT
+
+README = ROOT / "README.md"
 
 #: the literals the test shrinks (each must occur exactly once in the snippet)
 TINY = {"total_timesteps=400_000": "total_timesteps=64", "n_steps=128": "n_steps=8", "batch_size=256": "batch_size=32",
