@@ -3,6 +3,7 @@ reaching law, Remark 6's boundary layer, per-row gains, both branches of Eq. (5)
 and a closed loop on the vector env; parts it does not implement fall back to numpy."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -11,6 +12,9 @@ import pytest
 
 import smc_gym
 from smc_gym.control import fused
+from smc_gym.control.controller import ControllerConfig
+from smc_gym.control.reaching import REACHING_LAWS, DoublePowerReachingLaw
+from smc_gym.control.surfaces import SURFACES
 from smc_gym.dynamics import KERNEL_CACHE_DIR, TwoLinkArm
 from smc_gym.envs import OBS_DIM, OBS_DQ, OBS_DQD, OBS_E, OBS_EDOT, OBS_Q, OBS_QD
 from smc_gym.policies import SMCPolicy, make_policy
@@ -135,3 +139,58 @@ def test_kernels_cache_outside_the_package():
         path = Path(k._cache._cache_path).resolve()
         assert package not in (path, *path.parents)
         assert KERNEL_CACHE_DIR.resolve() in path.parents or "NUMBA_CACHE_DIR" in __import__("os").environ
+
+
+# --- the registries: every surface x reaching law is on the compiled path, or on the list below -------------
+
+#: (surface kind, reaching kind) pairs that run on the numpy parts only (a pair the kernels do not implement
+#: must be listed here, and is then checked to fall back, rather than pass every other test off the compiled path)
+NUMPY_ONLY: frozenset[tuple[str, str]] = frozenset()
+PAIRS = [(s, r) for s in SURFACES for r in REACHING_LAWS]
+
+
+def test_numpy_only_pairs_are_registered():
+    assert set(NUMPY_ONLY) <= set(PAIRS)
+
+
+@pytest.mark.parametrize("surface, reaching", PAIRS)
+def test_every_surface_and_reaching_law_runs_on_the_compiled_path_or_falls_back(env, surface, reaching):
+    """Each registered pair with its default gains: predict equals the numpy parts bit for bit, through the
+    compiled step unless the pair is listed in NUMPY_ONLY (then through the numpy parts, fused_step None)."""
+    config = ControllerConfig(surface=SURFACES[surface](), reaching=REACHING_LAWS[reaching]())
+    policy = SMCPolicy.from_env(config, env)
+    n = 64
+    obs = observations(n, seed=11)
+    v_hat = np.random.default_rng(4).uniform(0.0, 0.3, (n, 3, 2))
+    ref_action, ref_v = numpy_step(policy, obs, v_hat)
+    a, s = policy.predict(obs, v_hat)
+    if (surface, reaching) in NUMPY_ONLY:
+        assert fused.fused_step(policy.controller, policy.tau_max) is None and policy._fused is None
+    else:
+        assert policy._fused is not None, f"{surface} x {reaching} is off the compiled path (fused_step None)"
+        action, v_next = policy._fused.action(obs, v_hat)
+        np.testing.assert_array_equal(action, ref_action)
+        np.testing.assert_array_equal(v_next, ref_v)
+    np.testing.assert_array_equal(a, np.clip(ref_action, -1, 1).astype(np.float32))
+    np.testing.assert_array_equal(s, ref_v)
+    assert len(np.unique(ref_action[:, 0])) > n // 2  # the rows differ: the step did compute something
+
+
+def test_a_reaching_law_the_kernels_do_not_know_falls_back_to_the_numpy_parts(env, monkeypatch):
+    """The fallback NUMPY_ONLY relies on: a registered law without a kernel runs the numpy parts, unchanged."""
+
+    @dataclass(frozen=True)
+    class Unknown(DoublePowerReachingLaw):
+        kind = "unknown-test"
+
+    monkeypatch.setitem(REACHING_LAWS, Unknown.kind, Unknown)
+    policy = SMCPolicy.from_env(ControllerConfig(reaching=Unknown()), env)
+    assert fused.fused_step(policy.controller, policy.tau_max) is None
+    obs, v_hat = observations(16, seed=2), np.random.default_rng(3).uniform(0.0, 0.3, (16, 3, 2))
+    a, s = policy.predict(obs, v_hat)
+    assert policy._fused is None
+    ref_action, ref_v = numpy_step(policy, obs, v_hat)
+    np.testing.assert_array_equal(a, np.clip(ref_action, -1, 1).astype(np.float32))
+    np.testing.assert_array_equal(s, ref_v)
+    known = SMCPolicy.from_env(ControllerConfig(reaching=DoublePowerReachingLaw()), env)
+    np.testing.assert_array_equal(known.predict(obs, v_hat)[0], a)  # the same law, compiled: the same actions
