@@ -174,3 +174,50 @@ def test_stream_refuses_steps_beyond_the_horizon():
     s.push(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="horizon"):
         s.push(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)))
+
+
+# --- the registry reaches every report ------------------------------------------------------------------
+
+#: a metric added to the registry the way docs/contributing.md says (one entry), to show the reports follow it
+EXTRA = m.Metric("peak_e_test_deg", "deg", "peak e (test)", "max |e| over the episode (a test-only entry)",
+                 m.Peak(lambda c: np.abs(c.e), np.degrees), table="further")
+
+
+@pytest.fixture(params=["registry", "registry+1"])
+def registry(request, monkeypatch):
+    """The shipped METRICS, and the same with one more entry (so that a report hard-coding its columns fails)."""
+    if request.param == "registry+1":
+        monkeypatch.setattr(m, "METRICS", (*m.METRICS, EXTRA))
+    return m.METRICS
+
+
+def test_every_metric_reaches_results_csv_and_leaderboard_md(registry, tmp_path):
+    import csv
+
+    from smc_gym import evaluate
+
+    out = tmp_path / "board"
+    assert evaluate.main(["--controllers", "proposed", "--scenarios", "case1", "--horizon", "0.03", "--seeds", "1",
+                          "--jobs", "1", "--no-figures", "--quiet", "--out", str(out)]) == 0
+    with open(out / "results.csv", newline="") as fh:
+        header = next(csv.reader(fh))
+    assert [c for c in header if c in {x.column for x in registry}] == [x.column for x in registry]
+    board = (out / "leaderboard.md").read_text()
+    for x in registry:
+        assert (f"| {x.label} j1 [" in board) == (x.table in ("main", "further")), x.column
+        assert f"`{x.column}`" in board, x.column  # the column glossary
+
+
+@pytest.mark.xfail(strict=True, reason="robustness.csv hard-codes four metric columns until the one closed loop "
+                                       "(issue 18 item 1) lands; then this XPASSes: remove the mark")
+def test_every_metric_reaches_robustness_csv(registry, tmp_path):
+    import csv
+
+    from smc_gym import robustness
+
+    out = tmp_path / "rob"
+    assert robustness.main(["--controllers", "proposed", "--param", "disturbance_scale", "--values", "0,1",
+                            "--horizon", "0.03", "--seeds", "1", "--quiet", "--out", str(out)]) == 0
+    with open(out / "robustness.csv", newline="") as fh:
+        header = next(csv.reader(fh))
+    assert {x.column for x in registry} <= set(header), sorted({x.column for x in registry} - set(header))
