@@ -53,9 +53,10 @@ def test_algorithm_table_drives_configs_and_hyperparameters():
     for name, spec in ALGORITHMS.items():
         assert HYPERPARAMS[name] is spec.hyperparams
         assert spec.model_class().__name__ == name.upper()
-    with pytest.raises(ConfigError, match="unknown algorithm; allowed: ppo, sac, td3"):
+    with pytest.raises(ConfigError, match=f"unknown algorithm; allowed: {', '.join(ALGOS)}$"):
         algo_spec("a2c")
-    assert load_agent_config("td3").algo == "td3"
+    for name in ALGOS:  # each algorithm's hyperparameters as configs/agents/<name>.yaml
+        assert load_agent_config(name).algo == name
 
 
 @pytest.mark.parametrize("algo", ALGOS)

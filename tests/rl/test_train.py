@@ -46,6 +46,10 @@ TINY = {
 }
 
 
+def test_every_algorithm_of_the_table_has_a_tiny_training_run():
+    assert {agent["algo"] for agent in TINY.values()} == set(ALGORITHMS)
+
+
 def _write(path: Path, data) -> Path:
     path.write_text(yaml.safe_dump(data) if not isinstance(data, str) else data)
     return path

@@ -7,13 +7,21 @@ import pytest
 import yaml
 
 from smc_gym.config_io import CONFIG_DIR
+from smc_gym.rl.algorithms import ALGOS
 from smc_gym.rl.config import load_agent_config
 
 ZOO = CONFIG_DIR / "rl_zoo3"
 ENV = "TwoLinkTracking-v0"
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+ZOO_FILES = sorted(p.stem for p in ZOO.glob("*.yml"))
+
+
+def test_zoo_files_are_named_by_algorithms_of_the_table():
+    assert ZOO_FILES and set(ZOO_FILES) <= set(ALGOS)
+
+
+@pytest.mark.parametrize("algo", ZOO_FILES)
 def test_zoo_file_holds_the_project_settings(algo):
     hp = yaml.safe_load((ZOO / f"{algo}.yml").read_text())[ENV]
     cfg = load_agent_config(algo)

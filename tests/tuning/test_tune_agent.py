@@ -8,8 +8,10 @@ import optuna
 import pytest
 import yaml
 
+from smc_gym.config_io import CONFIG_DIR
 from smc_gym.rl import search as search_mod
 from smc_gym.rl import train as train_mod
+from smc_gym.rl.algorithms import ALGOS
 from smc_gym.rl.config import AgentConfig, load_agent_config
 from smc_gym.rl.search import TrialTask, load_search_space
 from smc_gym.tune_agent import main
@@ -188,10 +190,17 @@ def test_resume_with_another_budget_is_bad_input(files, tmp_path, capsys):
     assert len(_rows(out)) == 1
 
 
-def test_shipped_search_spaces_fit_the_shipped_configs():
-    for algo in ("ppo", "sac", "td3"):
-        space = load_search_space(algo, load_agent_config(algo))
-        assert space.algo == algo and len(space.dims) >= 5
+SPACES = sorted(p.stem for p in (CONFIG_DIR / "agents" / "search").glob("*.yaml"))
+
+
+def test_search_spaces_are_shipped():
+    assert SPACES and set(SPACES) <= set(ALGOS)  # named by their algorithm, one of the algorithm table
+
+
+@pytest.mark.parametrize("name", SPACES)
+def test_shipped_search_spaces_fit_the_shipped_configs(name):
+    space = load_search_space(name, load_agent_config(name))
+    assert space.algo == name and len(space.dims) >= 5
 
 
 def _without_wall_time(out):
