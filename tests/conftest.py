@@ -4,6 +4,7 @@ import os
 from pathlib import Path
 
 import matplotlib
+import pytest
 from hypothesis import settings
 
 matplotlib.use("Agg")
@@ -57,3 +58,51 @@ def commit_steps(write_old, write_new, exchange: bool = True) -> list[str]:
     finally:
         output._HOOK, output._EXCHANGE = None, True
     return seen
+
+
+# --- shared fixtures and helpers -------------------------------------------------------------------------
+
+#: the single env of the ``env`` fixture; a test module sets ``ENV_ARGS = {...}`` to change it
+ENV_ARGS = {"scenario": "case1", "horizon": 0.5}
+
+
+@pytest.fixture(scope="module")
+def env(request):
+    """``gym.make("TwoLinkTracking-v0", **ENV_ARGS)``, one per test module (the module's ``ENV_ARGS`` if it
+    has one); tests reset it themselves."""
+    import gymnasium as gym
+
+    e = gym.make("TwoLinkTracking-v0", **getattr(request.module, "ENV_ARGS", ENV_ARGS))
+    yield e
+    e.close()
+
+
+def random_observations(n: int, seed: int = 0, scale: float = 1.0):
+    """n observations drawn N(0, scale^2) whose error block is consistent (e = q - q_d, e_dot = dq - dq_d),
+    as the predict contract's tests need; callers then move some rows inside |e| < mu or onto s = 0."""
+    import numpy as np
+
+    from smc_gym.envs import OBS_DIM, OBS_DQ, OBS_DQD, OBS_E, OBS_EDOT, OBS_Q, OBS_QD
+
+    rng = np.random.default_rng(seed)
+    obs = rng.normal(scale=scale, size=(n, OBS_DIM))
+    obs[:, OBS_E] = obs[:, OBS_Q] - obs[:, OBS_QD]
+    obs[:, OBS_EDOT] = obs[:, OBS_DQ] - obs[:, OBS_DQD]
+    return obs
+
+
+SHORT_HORIZON = 0.15  #: [s] 150 control steps: enough for the gains to matter, fast enough for a unit test
+
+
+@pytest.fixture(scope="session")
+def short(tmp_path_factory) -> Path:
+    """A scenario file ``short-light``: light-arm cut to SHORT_HORIZON (the tuner's tests)."""
+    path = tmp_path_factory.mktemp("scen") / "short-light.yaml"
+    path.write_text(f"extends: light-arm\nname: short-light\nhorizon: {SHORT_HORIZON}\n")
+    return path
+
+
+def tune_argv(scenario, out, *extra, controller="proposed", trials=4, batch=3, seed=3, jobs=1) -> list[str]:
+    """The argv of ``smc_gym.tune`` the tuner's tests share: no progress bar, no figures, ``extra`` last."""
+    return ["--controller", controller, "--scenarios", str(scenario), "--trials", str(trials), "--seed", str(seed),
+            "--out", str(out), "--batch", str(batch), "--jobs", str(jobs), "--no-progress", "--no-figures", *extra]

@@ -21,16 +21,14 @@ from smc_gym.dynamics import PRESETS
 from smc_gym.envs import OBS_DDQD, OBS_DIM, OBS_DQ, OBS_DQD, OBS_E, OBS_EDOT, OBS_Q, OBS_QD
 from smc_gym.policies import make_policy
 
+from conftest import random_observations
+
 BASELINES = ("computed-torque", "pid", "super-twisting")
 P_HEAVY = (7.0, 5.96, 1.2, 2.0, 1.2)  # docs/design.md section 2: p of the heavy preset
 G = 9.8
 
 
-@pytest.fixture(scope="module")
-def env():
-    e = gym.make("TwoLinkTracking-v0", scenario="case1", horizon=0.3)
-    yield e
-    e.close()
+ENV_ARGS = {"scenario": "case1", "horizon": 0.3}  #: the conftest ``env`` fixture
 
 
 def _obs(q, dq, qd, dqd, ddqd):
@@ -234,10 +232,7 @@ def test_one_line_errors_name_the_gain_and_the_range(env):
 # --- the predict contract -------------------------------------------------------------------------------
 
 def _observations(n, seed=0):
-    rng = np.random.default_rng(seed)
-    obs = rng.normal(size=(n, OBS_DIM))
-    obs[:, OBS_E] = obs[:, OBS_Q] - obs[:, OBS_QD]
-    obs[:, OBS_EDOT] = obs[:, OBS_DQ] - obs[:, OBS_DQD]
+    obs = random_observations(n, seed)
     obs[::5, OBS_E] = 0.0
     obs[::5, OBS_EDOT] = 0.0  # s = 0 rows: sign(0) = 0
     return obs

@@ -16,24 +16,19 @@ from smc_gym.control.controller import ControllerConfig
 from smc_gym.control.reaching import REACHING_LAWS, DoublePowerReachingLaw
 from smc_gym.control.surfaces import SURFACES
 from smc_gym.dynamics import KERNEL_CACHE_DIR, TwoLinkArm
-from smc_gym.envs import OBS_DIM, OBS_DQ, OBS_DQD, OBS_E, OBS_EDOT, OBS_Q, OBS_QD
+from smc_gym.envs import OBS_E, OBS_EDOT
 from smc_gym.policies import SMCPolicy, make_policy
 
+from conftest import random_observations
 
-@pytest.fixture(scope="module")
-def env():
-    e = gym.make("TwoLinkTracking-v0", scenario="light-arm", horizon=0.2)
-    yield e
-    e.close()
+
+ENV_ARGS = {"scenario": "light-arm", "horizon": 0.2}  #: the conftest ``env`` fixture
 
 
 def observations(n, seed=0):
     """n observations with errors inside and outside mu = 0.01 rad, a few rows exactly on |e| = mu and
     a few with e = e_dot = 0 (s = 0, sign(s) = 0)."""
-    rng = np.random.default_rng(seed)
-    obs = rng.normal(size=(n, OBS_DIM))
-    obs[:, OBS_E] = obs[:, OBS_Q] - obs[:, OBS_QD]
-    obs[:, OBS_EDOT] = obs[:, OBS_DQ] - obs[:, OBS_DQD]
+    obs = random_observations(n, seed)
     obs[::2, OBS_E] *= 1e-3  # inside mu
     obs[1::5, OBS_E] = [0.01, -0.01]  # on the branch edge
     obs[3::7, OBS_E] = obs[3::7, OBS_EDOT] = 0.0

@@ -8,22 +8,17 @@ import pytest
 from smc_gym.config_io import ConfigError
 from smc_gym.control import load_controller_config
 from smc_gym.control.schema import check, tunable_gains
-from smc_gym.envs import OBS_DIM, OBS_DQ, OBS_DQD, OBS_E, OBS_EDOT, OBS_Q, OBS_QD
+from smc_gym.envs import OBS_E
 from smc_gym.policies import SMCPolicy, make_policy
 
+from conftest import random_observations
 
-@pytest.fixture(scope="module")
-def env():
-    e = gym.make("TwoLinkTracking-v0", scenario="light-arm", horizon=0.2)
-    yield e
-    e.close()
+
+ENV_ARGS = {"scenario": "light-arm", "horizon": 0.2}  #: the conftest ``env`` fixture
 
 
 def _observations(n, seed=0):
-    rng = np.random.default_rng(seed)
-    obs = rng.normal(size=(n, OBS_DIM))
-    obs[:, OBS_E] = obs[:, OBS_Q] - obs[:, OBS_QD]
-    obs[:, OBS_EDOT] = obs[:, OBS_DQ] - obs[:, OBS_DQD]
+    obs = random_observations(n, seed)
     obs[::2, OBS_E] *= 1e-3  # some rows inside |e| < mu
     return obs
 

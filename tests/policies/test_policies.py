@@ -9,7 +9,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 
 import smc_gym
 from smc_gym.config_io import ConfigError
-from smc_gym.envs import OBS_DIM, OBS_DQ, OBS_DQD, OBS_E, OBS_EDOT, OBS_Q, OBS_QD
+from smc_gym.envs import OBS_DIM, OBS_E
 from smc_gym.policies import (
     PolicyUnavailable,
     SMCPolicy,
@@ -19,14 +19,9 @@ from smc_gym.policies import (
 )
 from smc_gym.policies import _REGISTRY
 
+from conftest import random_observations
+
 NAMES = ("proposed", "controller2", "controller3", "controller4")
-
-
-@pytest.fixture
-def env():
-    e = gym.make("TwoLinkTracking-v0", scenario="case1", horizon=0.5)
-    yield e
-    e.close()
 
 
 @pytest.fixture
@@ -38,10 +33,7 @@ def clean_registry():
 
 
 def _observations(n, seed=0, scale=1.0):
-    rng = np.random.default_rng(seed)
-    obs = rng.normal(scale=scale, size=(n, OBS_DIM))
-    obs[:, OBS_E] = obs[:, OBS_Q] - obs[:, OBS_QD]
-    obs[:, OBS_EDOT] = obs[:, OBS_DQ] - obs[:, OBS_DQD]
+    obs = random_observations(n, seed, scale)
     obs[::3, OBS_E] *= 1e-3  # some rows inside |e| < mu
     return obs
 

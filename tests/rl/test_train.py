@@ -222,7 +222,7 @@ def test_module_entry_point_exits_2_with_one_line(tmp_path):
     res = subprocess.run([sys.executable, "-m", "smc_gym.train", "--algo", "a2c", "--out", str(tmp_path / "x")],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
-    assert res.stderr.strip().splitlines() == ["error: --algo 'a2c': unknown algorithm; allowed: ppo, sac, td3"]
+    assert res.stderr.strip().splitlines() == [f"error: --algo 'a2c': unknown algorithm; allowed: {', '.join(ALGORITHMS)}"]
     assert not (tmp_path / "x").exists()
 
 
@@ -251,7 +251,7 @@ def test_config_round_trip_and_errors():
     cfg = load_agent_config("residual-sac")
     assert AgentConfig.from_dict(cfg.to_dict()) == cfg
     assert cfg.replace(seed=5).seed == 5
-    with pytest.raises(ConfigError, match=r"algo=.a2c.: allowed: ppo, sac, td3"):
+    with pytest.raises(ConfigError, match=f"algo=.a2c.: allowed: {', '.join(ALGORITHMS)}$"):
         AgentConfig.from_dict({"algo": "a2c"})
 
 

@@ -18,19 +18,10 @@ from smc_gym.leaderboard.plan import make_env
 from smc_gym.tuning.rollout import evaluate_configs
 from smc_gym.tuning.study import Interrupted, TuneSettings, best_trial, evaluate_candidates, open_study, run_study
 
-HORIZON = 0.15  #: [s] 150 control steps: enough for the gains to matter, fast enough for a unit test
-
-
-@pytest.fixture(scope="module")
-def short(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("scen") / "short-light.yaml"
-    path.write_text(f"extends: light-arm\nname: short-light\nhorizon: {HORIZON}\n")
-    return path
-
+from conftest import tune_argv
 
 def _run(short, out, *extra, trials=4, batch=3):
-    return main(["--controller", "proposed", "--scenarios", str(short), "--trials", str(trials), "--seed", "3",
-                 "--out", str(out), "--batch", str(batch), "--jobs", "1", "--no-progress", "--no-figures", *extra])
+    return main(tune_argv(short, out, *extra, trials=trials, batch=batch))
 
 
 def _rows(out) -> list[dict]:

@@ -18,20 +18,13 @@ import smc_gym.tuning.study as study_mod
 from smc_gym.tune import main
 from smc_gym.tuning.study import STALE_REASON, Interrupted, TuneSettings, run_study
 
-HORIZON = 0.15  #: [s]
+from conftest import tune_argv
+
 RUNNING = optuna.trial.TrialState.RUNNING
 
 
-@pytest.fixture(scope="module")
-def short(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("scen") / "short-light.yaml"
-    path.write_text(f"extends: light-arm\nname: short-light\nhorizon: {HORIZON}\n")
-    return path
-
-
 def _argv(short, out, *extra, trials=2, batch=3, jobs=1, seed="3"):
-    return ["--controller", "proposed", "--scenarios", str(short), "--trials", str(trials), "--seed", seed,
-            "--out", str(out), "--batch", str(batch), "--jobs", str(jobs), "--no-progress", "--no-figures", *extra]
+    return tune_argv(short, out, *extra, trials=trials, batch=batch, seed=seed, jobs=jobs)
 
 
 def _study(out):

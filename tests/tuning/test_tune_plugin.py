@@ -3,7 +3,6 @@ start; frozen gains keep their default; a plugin without a search space is one l
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +11,8 @@ import yaml
 from smc_gym import policies
 from smc_gym.envs.two_link_tracking import OBS_E, OBS_EDOT
 from smc_gym.tune import main
+
+from conftest import tune_argv
 
 SEEN: list[tuple[float, float]] = []  #: (kp, kd) of every policy the factory built
 
@@ -50,16 +51,8 @@ def plugins(monkeypatch):
     SEEN.clear()
 
 
-@pytest.fixture(scope="module")
-def short(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("scen") / "short-light.yaml"
-    path.write_text("extends: light-arm\nname: short-light\nhorizon: 0.15\n")
-    return path
-
-
 def _run(short, out, name, *extra, trials=5):
-    return main(["--controller", name, "--scenarios", str(short), "--trials", str(trials), "--seed", "1", "--out",
-                 str(out), "--batch", "2", "--jobs", "1", "--no-progress", "--no-figures", "--no-budget", *extra])
+    return main(tune_argv(short, out, "--no-budget", *extra, controller=name, trials=trials, batch=2, seed=1))
 
 
 def test_a_plugin_with_a_search_space_is_tuned(plugins, short, tmp_path, capsys):

@@ -14,20 +14,12 @@ import smc_gym.tuning.study as study_mod
 from smc_gym.tune import main
 from smc_gym.tuning.study import SAMPLERS, Interrupted, TuneSettings, open_study, run_study
 
-HORIZON = 0.15  #: [s]
+from conftest import tune_argv
 
-
-@pytest.fixture(scope="module")
-def short(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("scen") / "short-light.yaml"
-    path.write_text(f"extends: light-arm\nname: short-light\nhorizon: {HORIZON}\n")
-    return path
 
 
 def _argv(short, out, *extra, trials=7, batch=3, seed="3", sampler="nsga2"):
-    return ["--controller", "proposed", "--scenarios", str(short), "--trials", str(trials), "--seed", seed,
-            "--out", str(out), "--batch", str(batch), "--jobs", "1", "--sampler", sampler, "--no-progress",
-            "--no-figures", *extra]
+    return tune_argv(short, out, "--sampler", sampler, *extra, trials=trials, batch=batch, seed=seed)
 
 
 def _study(out):
