@@ -6,6 +6,8 @@ import pytest
 from smc_gym.config_io import ConfigError
 from smc_gym.scenarios import Scenario, load_scenario, scenario_names
 
+from conftest import ROOT
+
 
 def test_shipped_scenarios_load_and_match_design():
     assert set(scenario_names()) >= {"case1", "case2", "light-arm", "mismatch", "initial-conditions"}
@@ -105,3 +107,32 @@ def test_derived_scenarios_equal_their_flat_forms():
     t1 = load_scenario("table1-radians")
     assert (t1.arm, t1.q0, t1.horizon, t1.noise) == ("unit", (1.5, -0.5), 4.0, load_scenario("case2").noise)
     assert t1.plant().params.as_array().tolist() == [2.0, 1.0, 1.0, 2.0, 1.0]
+
+
+SCENARIO_FILES = sorted((ROOT / "configs" / "scenarios").glob("*.yaml"))
+
+
+def test_scenario_names_are_the_files():
+    assert SCENARIO_FILES and sorted(scenario_names()) == sorted(p.stem for p in SCENARIO_FILES)
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)
+def test_every_scenario_loads_and_runs_in_both_envs(path):
+    import gymnasium as gym
+    import numpy as np
+
+    sc = load_scenario(path.stem)
+    assert sc.name == path.stem and load_scenario(path) == sc
+    env = gym.make("TwoLinkTracking-v0", scenario=path.stem, horizon=0.005)
+    venv = gym.make_vec("TwoLinkTracking-v0", num_envs=2, vectorization_mode="vector_entry_point", scenario=path.stem,
+                        horizon=0.005)
+    try:
+        obs, _ = env.reset(seed=0)
+        vobs, _ = venv.reset(seed=[0, 1])
+        for _ in range(5):
+            obs, *_ = env.step(np.zeros(2, np.float32))
+            vobs, *_ = venv.step(np.zeros((2, 2), np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(vobs).all()
+    finally:
+        env.close()
+        venv.close()
