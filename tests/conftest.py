@@ -1,5 +1,13 @@
-"""Test-suite settings. Hypothesis runs derandomized by default, so a run is reproducible (CI sees the
-same examples every time); HYPOTHESIS_PROFILE=explore draws fresh examples to hunt for new failures."""
+"""Test-suite settings and shared fixtures. Hypothesis runs derandomized by default, so a run is reproducible
+(CI sees the same examples every time); HYPOTHESIS_PROFILE=explore draws fresh examples to hunt for new failures.
+
+Layout: the tests of ``smc_gym/<package>/<module>.py`` live in ``tests/<package>/test_<module>.py`` (a tool's CLI
+module with the package it drives), those of a top-level module in ``tests/test_<module>.py``, checks of the
+repository as a whole in ``tests/project/``. Folders carry no ``__init__.py``, so a test file's basename must be
+unique across tests/ (pytest's default import mode refuses two); helpers are imported as ``from conftest import``.
+
+``@pytest.mark.slow`` marks the end-to-end tests (a wheel built or installed, an agent trained, a study run, a
+browser driven); ``SMC_GYM_SKIP_SLOW=1`` or ``-m "not slow"`` skips them."""
 import os
 from pathlib import Path
 
@@ -12,6 +20,16 @@ matplotlib.use("Agg")
 settings.register_profile("repro", derandomize=True, deadline=None)
 settings.register_profile("explore", derandomize=False, deadline=None, max_examples=1000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repro"))
+
+SKIP_SLOW = os.environ.get("SMC_GYM_SKIP_SLOW", "") not in ("", "0")  #: SMC_GYM_SKIP_SLOW=1: skip ``slow`` tests
+
+
+def pytest_collection_modifyitems(config, items):
+    if SKIP_SLOW:
+        skip = pytest.mark.skip(reason="SMC_GYM_SKIP_SLOW is set")
+        for item in items:
+            if "slow" in item.keywords:
+                item.add_marker(skip)
 
 #: the repository's root (this file is tests/conftest.py); test modules in any folder import it from here
 ROOT = Path(__file__).resolve().parent.parent

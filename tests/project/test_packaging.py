@@ -24,7 +24,6 @@ import pytest
 from conftest import ROOT
 
 DATA = {"configs": "smc_gym/_configs", "agents": "smc_gym/_agents"}  #: repository folder -> place in the wheel
-SKIP_SLOW = os.environ.get("SMC_GYM_SKIP_SLOW", "") not in ("", "0")
 
 pytestmark = pytest.mark.skipif(not (ROOT / "pyproject.toml").is_file(), reason="needs the source checkout")
 
@@ -153,7 +152,6 @@ print("ok", len(names))
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(SKIP_SLOW, reason="SMC_GYM_SKIP_SLOW is set")
 def test_installed_wheel_works_outside_the_checkout(dist, tmp_path):
     from smc_gym.scenarios import scenario_names
 
