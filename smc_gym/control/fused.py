@@ -1,7 +1,7 @@
 r"""The compiled step of the sliding-mode controllers: :meth:`SlidingModeController.step` for a batch of
 rows, its element-wise arithmetic fused into numba kernels and its transcendental functions (powers,
 arctan2, cos, sin) left to numpy's ufuncs, so that tau and v_hat equal the numpy parts' bit for bit
-(``tests/test_control_fused.py``). What it saves: the ~60 numpy expressions of the parts, each a pass
+(``tests/control/test_fused.py``). What it saves: the ~60 numpy expressions of the parts, each a pass
 over the batch with a temporary and a (2,)-gain broadcast, and the inner branch of Eq. (5) evaluated on
 every element of a batch that has both branches.
 

@@ -21,7 +21,7 @@ The disturbance class of case1 (paper: tau_d = 1 + 2 sin(2 pi t) N m on both joi
 d_dot = M^-1 tau_d_dot - M^-1 M_dot M^-1 tau_d with |tau_d| <= 3 N m, |tau_d_dot| <= 4 pi N m/s, and M_dot
 linear in dq2 (M_dot = -p3 sin(q2) dq2 [[2, 1], [1, 0]]). Maximised over q2 and |dq2| <= 5 rad/s (the
 reference's 3 rad/s plus the transient), |d_dot| <= 0.444 rad/s^3 on joint 1 and 2.604 rad/s^3 on joint 2
-(tests/test_baselines.py recomputes it). The shipped gains are designed for L = 3 rad/s^3 > 2.604:
+(tests/control/test_baselines.py recomputes it). The shipped gains are designed for L = 3 rad/s^3 > 2.604:
 k2 = 2 L = 6, and k1 = 7 > sqrt(4 L (k2 + L) / (k2 - L)) = 6. For the light arm the same bound is 36.8
 rad/s^3 on joint 2 (9.6 on joint 1), which the shipped gains do not cover, and measured there joint 2 keeps
 an error: second-half RMSE 0.758 deg, max 1.30 deg, against 6.8e-5 deg on joint 1 (10 s episode,

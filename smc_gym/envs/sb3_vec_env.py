@@ -17,7 +17,7 @@ gives (single envs without Monitor), row for row:
 - Seeds: ``seed(s)`` then ``reset()`` resets row i with ``s + i`` (DummyVecEnv's rule); later resets
   continue each row's generator. ``set_options`` applies to the next ``reset()`` only, one dict for
   every row or a list of N dicts with the same keys (stacked into the vector env's per-row options).
-- Rows equal the single envs to rounding (tested to 1e-12, tests/test_sb3_vec_env.py); rewards are
+- Rows equal the single envs to rounding (tested to 1e-12, tests/envs/test_sb3_vec_env.py); rewards are
   float32 as in DummyVecEnv's buffer.
 - ``get_attr`` / ``env_method``: the vector env's attributes and methods, the same object for each
   index (every row shares scenario, arm, dt, tau_max, ...); ``get_attr("plant")`` is row i's p1..p5.
