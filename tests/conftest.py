@@ -6,8 +6,9 @@ module with the package it drives), those of a top-level module in ``tests/test_
 repository as a whole in ``tests/project/``. Folders carry no ``__init__.py``, so a test file's basename must be
 unique across tests/ (pytest's default import mode refuses two); helpers are imported as ``from conftest import``.
 
-``@pytest.mark.slow`` marks the end-to-end tests (a wheel built or installed, an agent trained, a study run, a
-browser driven); ``SMC_GYM_SKIP_SLOW=1`` or ``-m "not slow"`` skips them."""
+``@pytest.mark.slow`` marks a test that took 30 s or more in a ``-n 2`` run on 2 shared cores (all end to end: a
+wheel built or installed, agents trained, Ray started, subprocesses, the browser); ``SMC_GYM_SKIP_SLOW=1`` skips
+them, ``-m "not slow"`` deselects them."""
 import os
 from pathlib import Path
 

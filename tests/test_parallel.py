@@ -137,6 +137,7 @@ def ray_local():
     ray.shutdown()
 
 
+@pytest.mark.slow
 def test_ray_equals_local(ray_local):
     with deadline(120):
         local = run_tasks(episode, [5.0, 10.0, 20.0], jobs=2)

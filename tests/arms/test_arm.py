@@ -42,6 +42,7 @@ def _pinocchio(name):
     return pin, model, model.createData()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_kernel_equals_pinocchio(name):
     pin, model, data = _pinocchio(name)
@@ -149,6 +150,7 @@ def _energy_drift(arm, q, dq, dt, duration):
     return drift
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_energy_is_conserved_to_the_integrators_order(name):
     """RK4's global error is O(dt^4): halving dt divides the energy drift by 2^4 = 16 (we accept 8-32 for

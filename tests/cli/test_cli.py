@@ -370,6 +370,7 @@ def _ray_task_running(driver: int) -> bool:
     return False
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("kind", ["smc-gym", "python -m"])
 def test_sigterm_with_ray_backend_is_143_and_one_line(tmp_path, kind):

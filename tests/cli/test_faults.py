@@ -209,6 +209,7 @@ def test_a_sigterm_whose_first_raise_is_dropped_still_ends_the_run(tmp_path):
     assert time.monotonic() - t0 < 40
 
 
+@pytest.mark.slow
 def test_a_run_with_figures_in_worker_processes_prints_nothing(tmp_path):
     # the figure workers are stopped at the end of the run: that must not print a traceback (it did when they
     # were a multiprocessing.Pool, whose terminate() sent them SIGTERM into the evaluator's inherited handler)

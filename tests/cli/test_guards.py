@@ -332,6 +332,7 @@ def test_robustness_memory_estimate_is_checked_before_any_work(tmp_path, capsys,
     assert robustness.main(args) == 0
 
 
+@pytest.mark.slow
 def test_robustness_summary_and_one_boolean_format(tmp_path, capsys):
     args = ["--controllers", "pid,proposed", "--param", "delay_steps", "--values", "0,2", "--horizon", "0.05",
             "--no-figures", "--jobs", "1"]
@@ -369,6 +370,7 @@ def _allocated(sc, n: int) -> int:
     return size
 
 
+@pytest.mark.slow
 def test_memory_estimate_counts_the_noise_block_as_allocated():
     noisy = load_scenario("case2", horizon=0.01)
     quiet = noisy.with_overrides(noise={"sigma_q": [0.0, 0.0], "sigma_dq": [0.0, 0.0]})

@@ -99,6 +99,7 @@ EFFECTS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kw", EFFECTS)
 def test_effects_single_env_equals_vector_rows_through_autoreset(kw):
     n, horizon = 3, 0.02

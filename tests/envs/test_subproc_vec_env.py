@@ -34,6 +34,7 @@ venv.close()
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("start_method", ["forkserver"])
 def test_bare_id_from_a_script_that_imports_smc_gym(tmp_path, start_method):
     (tmp_path / "main.py").write_text(SCRIPT)
@@ -42,6 +43,7 @@ def test_bare_id_from_a_script_that_imports_smc_gym(tmp_path, start_method):
     assert proc.returncode == 0 and proc.stdout.strip() == "ok (2, 14)", proc.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_module_prefixed_id_from_inline_code():
     proc = subprocess.run([sys.executable, "-c", INLINE], capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok (2, 14)", proc.stderr[-2000:]

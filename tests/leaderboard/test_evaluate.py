@@ -93,6 +93,7 @@ def snapshot(folder: Path) -> dict:
 
 
 # --- end to end -------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_end_to_end_all_outputs(tmp_path, capsys):
     out = tmp_path / "lb"
     scen = "case1,case2,initial-conditions"
@@ -278,6 +279,7 @@ def test_tiny_scenario_file(tmp_path):
     assert (out / "figures" / "fig1_tracking.png").is_file()
 
 
+@pytest.mark.slow
 def test_stale_outputs_of_an_earlier_run_removed(tmp_path):
     out = tmp_path / "o"
     common = ["--controllers", "proposed", "--seeds", "1", "--horizon", H, "--quiet", "--out", str(out)]
@@ -423,6 +425,7 @@ def test_failed_run_does_not_create_out(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "new").exists()
 
 
+@pytest.mark.slow
 def test_jobs_are_plain_specs_a_fresh_process_rebuilds(tmp_path):
     """What Ray needs: the worker function is importable and a job pickles; a spawned process (no forked
     state, no planning cache) rebuilds env and policy from the spec and gets the same numbers."""

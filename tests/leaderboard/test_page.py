@@ -160,6 +160,7 @@ def test_cli_bad_input(tmp_path, case):
     assert not (folder / "index.html").exists() and not list(tmp_path.rglob(".index.html.tmp-*"))
 
 
+@pytest.mark.slow
 def test_cli_writes_and_checks(tmp_path):
     folder = _copy_outputs(tmp_path / "lb")
     check = [sys.executable, "-m", "smc_gym.page", "--check", str(folder)]
@@ -304,6 +305,7 @@ def test_future_page_in_the_browser(browser, tmp_path):
 _SCRIPT_END = "</script>\n</body>"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["syntax-error", "network", "bad-figure", "missing-row"])
 def test_broken_page_fails_the_check(browser, built, tmp_path, damage):
     """The checker is not blind: each planted fault makes it report a problem."""

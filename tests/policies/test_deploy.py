@@ -89,6 +89,7 @@ def test_default_seed_file_is_followed_and_falls_back_to_the_lowest(tmp_path):
     assert deploy.default_seed(agent) == 3
 
 
+@pytest.mark.slow
 def test_deploying_imports_neither_torch_nor_sb3():
     code = ("import sys, gymnasium as gym, smc_gym\nfrom smc_gym.policies import make_policy\n"
             "env = gym.make('TwoLinkTracking-v0', scenario='light-arm')\n"

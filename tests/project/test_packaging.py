@@ -65,6 +65,7 @@ def dist(tmp_path_factory) -> dict[str, Path]:
     return {"wheel": wheel, "sdist": sdist}
 
 
+@pytest.mark.slow
 def test_wheel_carries_every_module_config_and_agent_file(dist):
     names = set(zipfile.ZipFile(dist["wheel"]).namelist())
     expected = repository_files()
@@ -73,6 +74,7 @@ def test_wheel_carries_every_module_config_and_agent_file(dist):
     assert not missing, f"not in the wheel: {missing}"
 
 
+@pytest.mark.slow
 def test_sdist_carries_every_module_config_and_agent_file(dist):
     with tarfile.open(dist["sdist"]) as tar:
         names = {name.split("/", 1)[1] for name in tar.getnames() if "/" in name}
@@ -81,6 +83,7 @@ def test_sdist_carries_every_module_config_and_agent_file(dist):
     assert {"pyproject.toml", "README.md", "LICENSE"} <= names
 
 
+@pytest.mark.slow
 def test_wheel_metadata_declares_scripts_entry_points_and_pins(dist):
     with zipfile.ZipFile(dist["wheel"]) as whl:
         info = next(n.split("/")[0] for n in whl.namelist() if n.endswith(".dist-info/METADATA"))

@@ -7,6 +7,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 README = ROOT / "README.md"
@@ -39,6 +41,7 @@ def test_the_snippet_is_about_ten_lines_with_the_aids_and_one_thread():
         assert aid in code, aid
 
 
+@pytest.mark.slow
 def test_the_readme_snippet_runs_without_a_warning(tmp_path):
     code = substitute(readme_snippet(), TINY)
     run = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, cwd=tmp_path,
@@ -49,6 +52,7 @@ def test_the_readme_snippet_runs_without_a_warning(tmp_path):
     assert mean < 0 and std == 0.0  # one episode of the env's (negative) reward
 
 
+@pytest.mark.slow
 def test_the_using_it_example_runs_without_a_warning(tmp_path):
     """The first Python block of "Using it": a controller on the env, then SB3's evaluate_policy on it."""
     section = re.search(r"(?ms)^## Using it\n(.*?)(?=^#)", README.read_text()).group(1)

@@ -72,6 +72,7 @@ def trained(tmp_path_factory):
     return {agent: _train(root, agent, out=agent) for agent in TINY}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", list(TINY))
 def test_tiny_run_writes_every_file(trained, agent):
     out = seed_dir(trained[agent], 0)
@@ -95,6 +96,7 @@ def test_tiny_run_writes_every_file(trained, agent):
     assert (out / "model.zip").stat().st_size < 500_000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", list(TINY))
 def test_trained_agent_acts_inside_the_action_space(trained, agent):
     scenario = TINY[agent]["scenario"]
@@ -121,6 +123,7 @@ def _models_equal(a: Path, b: Path) -> bool:
     return pa.keys() == pb.keys() and all(bool((pa[k] == pb[k]).all()) for k in pa)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", ["ppo", "residual-sac"])
 def test_same_seed_and_config_give_the_same_model(trained, tmp_path, agent):
     again = _train(tmp_path, agent, out="again")
@@ -131,6 +134,7 @@ def test_same_seed_and_config_give_the_same_model(trained, tmp_path, agent):
         (seed_dir(again, 0) / "actor.safetensors").read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", list(TINY))
 def test_written_agent_equals_the_live_model_and_sb3(trained, agent):
     """The deploy files equal the best model.zip: the numpy actor == SB3's predict, to 1e-6."""
@@ -572,6 +576,7 @@ def _curve_without_wall_time(seed_folder):
     return [[c for i, c in enumerate(line.split(",")) if i != 1] for line in lines]
 
 
+@pytest.mark.slow
 def test_ray_backend_writes_the_local_backends_seed_folders(tmp_path, capsys):
     ray = pytest.importorskip("ray")
     cfg = _write(tmp_path / "ppo.yaml", TINY["ppo"])

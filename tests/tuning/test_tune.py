@@ -169,6 +169,7 @@ def test_streamed_effort_equals_the_metrics_module(short):
                         rel_tol=1e-12)
 
 
+@pytest.mark.slow
 def test_ray_backend_equals_local(short):
     ray = pytest.importorskip("ray")
     sc = load_scenario(short)

@@ -49,6 +49,7 @@ def _rows(out):
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_search_writes_outputs_and_resume_adds_trials(files, tmp_path):
     out = tmp_path / "study"
     assert _run(files, out, 2) == 0
@@ -207,6 +208,7 @@ def _without_wall_time(out):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in _rows(out)]
 
 
+@pytest.mark.slow
 def test_two_jobs_on_ray_give_the_two_local_processes_trials(files, tmp_path):
     ray = pytest.importorskip("ray")
     assert _run(files, tmp_path / "local", 3, ["--jobs", "2"]) == 0
@@ -221,6 +223,7 @@ def test_two_jobs_on_ray_give_the_two_local_processes_trials(files, tmp_path):
     assert _without_wall_time(tmp_path / "ray") == local
 
 
+@pytest.mark.slow
 def test_a_residual_starting_config_is_searched(tmp_path):
     base = _write(tmp_path / "residual.yaml", {
         "algo": "sac", "residual": "proposed", "beta": 0.05, "scenario": "case1", "train_horizon": 0.1,
