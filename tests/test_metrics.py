@@ -204,7 +204,7 @@ def test_every_metric_reaches_results_csv_and_leaderboard_md(registry, tmp_path)
     assert [c for c in header if c in {x.column for x in registry}] == [x.column for x in registry]
     board = (out / "leaderboard.md").read_text()
     for x in registry:
-        assert (f"| {x.label} j1 [" in board) == (x.table in ("main", "further")), x.column
+        assert (f"| {x.label} j1 [" in board) == (x.table != ""), x.column  # table "": results.csv only
         assert f"`{x.column}`" in board, x.column  # the column glossary
 
 
