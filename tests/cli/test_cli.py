@@ -20,7 +20,8 @@ import pytest
 from smc_gym import cli
 from smc_gym.errors import UserError
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
 #: the console script's own code (the wrapper pip writes for ``smc-gym = "smc_gym.cli:main"``)
 CONSOLE = [sys.executable, "-c", "import sys; from smc_gym.cli import main; sys.exit(main())"]
 
@@ -369,6 +370,7 @@ def _ray_task_running(driver: int) -> bool:
     return False
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("kind", ["smc-gym", "python -m"])
 def test_sigterm_with_ray_backend_is_143_and_one_line(tmp_path, kind):

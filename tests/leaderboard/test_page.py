@@ -5,7 +5,8 @@ The browser tests skip with a reason where /usr/bin/chromium or playwright is mi
 SMC_GYM_REQUIRE_BROWSER=1 (.ci/run sets it after installing chromium). ``check_page`` is the checker; a page
 broken in one of several ways must make it report a problem (test_broken_page_fails_the_check).
 
-Regenerate the README's screenshot: ``python tests/test_page.py leaderboard/index.html leaderboard/page.png``.
+Regenerate the README's screenshot (tests/ on the path for conftest):
+``PYTHONPATH=tests python tests/leaderboard/test_page.py leaderboard/index.html leaderboard/page.png``.
 """
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ import pytest
 
 from smc_gym.leaderboard import page as lp
 
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import ROOT
+
 BOARD = ROOT / "leaderboard"
 CHROMIUM = Path("/usr/bin/chromium")
 #: the flags of /work/.library/env/machines/python.md: no background traffic on a closed network
@@ -158,6 +160,7 @@ def test_cli_bad_input(tmp_path, case):
     assert not (folder / "index.html").exists() and not list(tmp_path.rglob(".index.html.tmp-*"))
 
 
+@pytest.mark.slow
 def test_cli_writes_and_checks(tmp_path):
     folder = _copy_outputs(tmp_path / "lb")
     check = [sys.executable, "-m", "smc_gym.page", "--check", str(folder)]
@@ -302,6 +305,7 @@ def test_future_page_in_the_browser(browser, tmp_path):
 _SCRIPT_END = "</script>\n</body>"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["syntax-error", "network", "bad-figure", "missing-row"])
 def test_broken_page_fails_the_check(browser, built, tmp_path, damage):
     """The checker is not blind: each planted fault makes it report a problem."""

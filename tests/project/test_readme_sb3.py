@@ -1,14 +1,17 @@
 """The README's "Your own SB3 script" runs as written, shrunk to a tiny budget, with every warning an
 error (no Monitor warning from evaluate_policy). Also the command behind the README's thread timing:
 
-    python tests/test_readme_sb3.py --threads N --steps 4096    # prints the training time of the snippet
+    PYTHONPATH=tests python tests/project/test_readme_sb3.py --threads N --steps 4096    # prints the snippet's training time
 """
 import re
 import subprocess
 import sys
-from pathlib import Path
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+import pytest
+
+from conftest import ROOT
+
+README = ROOT / "README.md"
 
 #: the literals the test shrinks (each must occur exactly once in the snippet)
 TINY = {"total_timesteps=400_000": "total_timesteps=64", "n_steps=128": "n_steps=8", "batch_size=256": "batch_size=32",
@@ -38,6 +41,7 @@ def test_the_snippet_is_about_ten_lines_with_the_aids_and_one_thread():
         assert aid in code, aid
 
 
+@pytest.mark.slow
 def test_the_readme_snippet_runs_without_a_warning(tmp_path):
     code = substitute(readme_snippet(), TINY)
     run = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, cwd=tmp_path,
@@ -48,6 +52,7 @@ def test_the_readme_snippet_runs_without_a_warning(tmp_path):
     assert mean < 0 and std == 0.0  # one episode of the env's (negative) reward
 
 
+@pytest.mark.slow
 def test_the_using_it_example_runs_without_a_warning(tmp_path):
     """The first Python block of "Using it": a controller on the env, then SB3's evaluate_policy on it."""
     section = re.search(r"(?ms)^## Using it\n(.*?)(?=^#)", README.read_text()).group(1)

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import ROOT
+
 DATA = {"configs": "smc_gym/_configs", "agents": "smc_gym/_agents"}  #: repository folder -> place in the wheel
-SKIP_SLOW = os.environ.get("SMC_GYM_SKIP_SLOW", "") not in ("", "0")
 
 pytestmark = pytest.mark.skipif(not (ROOT / "pyproject.toml").is_file(), reason="needs the source checkout")
 
@@ -65,6 +65,7 @@ def dist(tmp_path_factory) -> dict[str, Path]:
     return {"wheel": wheel, "sdist": sdist}
 
 
+@pytest.mark.slow
 def test_wheel_carries_every_module_config_and_agent_file(dist):
     names = set(zipfile.ZipFile(dist["wheel"]).namelist())
     expected = repository_files()
@@ -73,6 +74,7 @@ def test_wheel_carries_every_module_config_and_agent_file(dist):
     assert not missing, f"not in the wheel: {missing}"
 
 
+@pytest.mark.slow
 def test_sdist_carries_every_module_config_and_agent_file(dist):
     with tarfile.open(dist["sdist"]) as tar:
         names = {name.split("/", 1)[1] for name in tar.getnames() if "/" in name}
@@ -81,6 +83,7 @@ def test_sdist_carries_every_module_config_and_agent_file(dist):
     assert {"pyproject.toml", "README.md", "LICENSE"} <= names
 
 
+@pytest.mark.slow
 def test_wheel_metadata_declares_scripts_entry_points_and_pins(dist):
     with zipfile.ZipFile(dist["wheel"]) as whl:
         info = next(n.split("/")[0] for n in whl.namelist() if n.endswith(".dist-info/METADATA"))
@@ -152,7 +155,6 @@ print("ok", len(names))
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(SKIP_SLOW, reason="SMC_GYM_SKIP_SLOW is set")
 def test_installed_wheel_works_outside_the_checkout(dist, tmp_path):
     from smc_gym.scenarios import scenario_names
 

@@ -8,8 +8,10 @@ import optuna
 import pytest
 import yaml
 
+from smc_gym.config_io import CONFIG_DIR
 from smc_gym.rl import search as search_mod
 from smc_gym.rl import train as train_mod
+from smc_gym.rl.algorithms import ALGOS
 from smc_gym.rl.config import AgentConfig, load_agent_config
 from smc_gym.rl.search import TrialTask, load_search_space
 from smc_gym.tune_agent import main
@@ -47,6 +49,7 @@ def _rows(out):
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_search_writes_outputs_and_resume_adds_trials(files, tmp_path):
     out = tmp_path / "study"
     assert _run(files, out, 2) == 0
@@ -188,16 +191,24 @@ def test_resume_with_another_budget_is_bad_input(files, tmp_path, capsys):
     assert len(_rows(out)) == 1
 
 
-def test_shipped_search_spaces_fit_the_shipped_configs():
-    for algo in ("ppo", "sac", "td3"):
-        space = load_search_space(algo, load_agent_config(algo))
-        assert space.algo == algo and len(space.dims) >= 5
+SPACES = sorted(p.stem for p in (CONFIG_DIR / "agents" / "search").glob("*.yaml"))
+
+
+def test_search_spaces_are_shipped():
+    assert SPACES and set(SPACES) <= set(ALGOS)  # named by their algorithm, one of the algorithm table
+
+
+@pytest.mark.parametrize("name", SPACES)
+def test_shipped_search_spaces_fit_the_shipped_configs(name):
+    space = load_search_space(name, load_agent_config(name))
+    assert space.algo == name and len(space.dims) >= 5
 
 
 def _without_wall_time(out):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in _rows(out)]
 
 
+@pytest.mark.slow
 def test_two_jobs_on_ray_give_the_two_local_processes_trials(files, tmp_path):
     ray = pytest.importorskip("ray")
     assert _run(files, tmp_path / "local", 3, ["--jobs", "2"]) == 0
@@ -212,6 +223,7 @@ def test_two_jobs_on_ray_give_the_two_local_processes_trials(files, tmp_path):
     assert _without_wall_time(tmp_path / "ray") == local
 
 
+@pytest.mark.slow
 def test_a_residual_starting_config_is_searched(tmp_path):
     base = _write(tmp_path / "residual.yaml", {
         "algo": "sac", "residual": "proposed", "beta": 0.05, "scenario": "case1", "train_horizon": 0.1,

@@ -20,19 +20,10 @@ from smc_gym.tuning.gains import TuneSettings, open_study, run_study
 from smc_gym.tuning.space import evaluate_candidates
 from smc_gym.tuning.study import Interrupted, best_trial
 
-HORIZON = 0.15  #: [s] 150 control steps: enough for the gains to matter, fast enough for a unit test
-
-
-@pytest.fixture(scope="module")
-def short(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("scen") / "short-light.yaml"
-    path.write_text(f"extends: light-arm\nname: short-light\nhorizon: {HORIZON}\n")
-    return path
-
+from conftest import tune_argv
 
 def _run(short, out, *extra, trials=4, batch=3):
-    return main(["--controller", "proposed", "--scenarios", str(short), "--trials", str(trials), "--seed", "3",
-                 "--out", str(out), "--batch", str(batch), "--jobs", "1", "--no-progress", "--no-figures", *extra])
+    return main(tune_argv(short, out, *extra, trials=trials, batch=batch))
 
 
 def _rows(out) -> list[dict]:
@@ -180,6 +171,7 @@ def test_streamed_effort_equals_the_metrics_module(short):
                         rel_tol=1e-12)
 
 
+@pytest.mark.slow
 def test_ray_backend_equals_local(short):
     ray = pytest.importorskip("ray")
     sc = load_scenario(short)

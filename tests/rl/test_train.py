@@ -45,6 +45,10 @@ TINY = {
 }
 
 
+def test_every_algorithm_of_the_table_has_a_tiny_training_run():
+    assert {agent["algo"] for agent in TINY.values()} == set(ALGORITHMS)
+
+
 def _write(path: Path, data) -> Path:
     path.write_text(yaml.safe_dump(data) if not isinstance(data, str) else data)
     return path
@@ -67,6 +71,7 @@ def trained(tmp_path_factory):
     return {agent: _train(root, agent, out=agent) for agent in TINY}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", list(TINY))
 def test_tiny_run_writes_every_file(trained, agent):
     out = seed_dir(trained[agent], 0)
@@ -90,6 +95,7 @@ def test_tiny_run_writes_every_file(trained, agent):
     assert (out / "model.zip").stat().st_size < 500_000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", list(TINY))
 def test_trained_agent_acts_inside_the_action_space(trained, agent):
     scenario = TINY[agent]["scenario"]
@@ -116,6 +122,7 @@ def _models_equal(a: Path, b: Path) -> bool:
     return pa.keys() == pb.keys() and all(bool((pa[k] == pb[k]).all()) for k in pa)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", ["ppo", "residual-sac"])
 def test_same_seed_and_config_give_the_same_model(trained, tmp_path, agent):
     again = _train(tmp_path, agent, out="again")
@@ -126,6 +133,7 @@ def test_same_seed_and_config_give_the_same_model(trained, tmp_path, agent):
         (seed_dir(again, 0) / "actor.safetensors").read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("agent", list(TINY))
 def test_written_agent_equals_the_live_model_and_sb3(trained, agent):
     """The deploy files equal the best model.zip: the numpy actor == SB3's predict, to 1e-6."""
@@ -217,7 +225,7 @@ def test_module_entry_point_exits_2_with_one_line(tmp_path):
     res = subprocess.run([sys.executable, "-m", "smc_gym.train", "--algo", "a2c", "--out", str(tmp_path / "x")],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
-    assert res.stderr.strip().splitlines() == ["error: --algo 'a2c': unknown algorithm; allowed: ppo, sac, td3"]
+    assert res.stderr.strip().splitlines() == [f"error: --algo 'a2c': unknown algorithm; allowed: {', '.join(ALGORITHMS)}"]
     assert not (tmp_path / "x").exists()
 
 
@@ -246,7 +254,7 @@ def test_config_round_trip_and_errors():
     cfg = load_agent_config("residual-sac")
     assert AgentConfig.from_dict(cfg.to_dict()) == cfg
     assert cfg.replace(seed=5).seed == 5
-    with pytest.raises(ConfigError, match=r"algo=.a2c.: allowed: ppo, sac, td3"):
+    with pytest.raises(ConfigError, match=f"algo=.a2c.: allowed: {', '.join(ALGORITHMS)}$"):
         AgentConfig.from_dict({"algo": "a2c"})
 
 
@@ -570,6 +578,7 @@ def _curve_without_wall_time(seed_folder):
     return [[c for i, c in enumerate(line.split(",")) if i != 1] for line in lines]
 
 
+@pytest.mark.slow
 def test_ray_backend_writes_the_local_backends_seed_folders(tmp_path, capsys):
     ray = pytest.importorskip("ray")
     cfg = _write(tmp_path / "ppo.yaml", TINY["ppo"])
