@@ -208,8 +208,6 @@ def test_every_metric_reaches_results_csv_and_leaderboard_md(registry, tmp_path)
         assert f"`{x.column}`" in board, x.column  # the column glossary
 
 
-@pytest.mark.xfail(strict=True, reason="robustness.csv hard-codes four metric columns until the one closed loop "
-                                       "(issue 18 item 1) lands; then this XPASSes: remove the mark")
 def test_every_metric_reaches_robustness_csv(registry, tmp_path):
     import csv
 

@@ -15,8 +15,8 @@ import pytest
 from smc_gym import tracks as T
 from smc_gym.config_io import ConfigError
 from smc_gym.leaderboard import report
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "leaderboard"
 
 SMALL_TRACKS = """\

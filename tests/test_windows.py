@@ -13,8 +13,8 @@ import pytest
 from smc_gym import metrics as m
 from smc_gym import readme
 from smc_gym.leaderboard import stats as st
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 LABELS = [text for _k, text, _p in m.WINDOWS]  # "first 1 s", "after 1 s"
 PHRASES = [phrase for _k, _t, phrase in m.WINDOWS]
 

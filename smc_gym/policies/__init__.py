@@ -5,7 +5,7 @@ and the trained agents' family (:mod:`smc_gym.policies.agents`, :mod:`~smc_gym.p
 :mod:`~smc_gym.policies.observation`), which needs only numpy and safetensors (never torch or
 stable-baselines3). The controller families (:mod:`smc_gym.control`) build on the contract; the
 registry reaches them only from inside its functions, so importing this package imports no controller
-module and nothing of :mod:`smc_gym.rl` (tests/test_layers.py).
+module and nothing of :mod:`smc_gym.rl` (tests/project/test_layers.py).
 
 ``make_policy(name, env, **overrides)`` returns an object with
 
