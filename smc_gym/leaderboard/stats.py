@@ -163,7 +163,7 @@ def run_scores(results: pd.DataFrame | str | Path, column: str = "rmse_deg", key
     if missing:
         raise ValueError(f"results: missing column(s) {', '.join(sorted(missing))}")
     if "track" in df.columns and track is not None:
-        df = df[df["track"].fillna("") == track].copy()
+        df = df[df["track"].astype(object).fillna("") == track].copy()
     elif track:
         raise ValueError(f"results: no track column, so no rows of track {track!r}")
     if "train_seed" not in df.columns:
