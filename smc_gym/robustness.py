@@ -53,327 +53,29 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import re
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
-from collections.abc import Callable, Sequence
-
-import numpy as np
+from collections.abc import Sequence
 
 from .config_io import ConfigError
 from .cli import Parser, add_jobs, add_out, add_quiet, add_seeds
+from .leaderboard.robustness_report import (WITHIN_DEG, csv_columns, make_figures, robustness_csv, robustness_md,
+                                            summary_lines)
+from .leaderboard.robustness_sweep import (MAX_ROWS, NOISE_UNIT, PARAMS, REFERENCE_FRICTION, Param, PolicyFailed,
+                                           available, check_size, run_monte_carlo, run_param, seeds_per_value)
 from .parallel import add_backend_arguments
 from .scenarios import Scenario, load_scenario
 
-__all__ = ["MAX_ROWS", "PARAMS", "Param", "PolicyFailed", "csv_columns", "main", "run_monte_carlo", "run_param",
-           "seeds_per_value"]
+__all__ = ["MAX_ROWS", "NOISE_UNIT", "PARAMS", "REFERENCE_FRICTION", "WITHIN_DEG", "Param", "PolicyFailed",
+           "csv_columns", "main", "robustness_csv", "robustness_md", "run_monte_carlo", "run_param",
+           "seeds_per_value", "summary_lines"]
 
 DEFAULT_OUT = "leaderboard/robustness"
 DEFAULT_SCENARIO = "case1"
 DEFAULT_MC_SCENARIO = "randomized"
 DEFAULT_MC_SAMPLES = 1000
 DEFAULT_SEEDS = 5
-MAX_ROWS = 100_000  #: runs of one batch (values x seeds, or Monte Carlo samples): 3.5 GB measured at this size
-WITHIN_DEG = 1.0  #: [deg] a run "within 1 deg" has a mean-joint RMSE at most this
-NOISE_UNIT = {"sigma_q": (1e-3, 1e-3), "sigma_dq": (1e-2, 1e-2)}  #: case2's sigmas [rad], [rad/s]
-#: unit friction for friction_scale: viscous [N m s/rad] and Coulomb [N m] per joint
-REFERENCE_FRICTION = {"viscous": (1.0, 1.0), "coulomb": (1.0, 1.0)}
-#: robustness.csv's columns before and after the metrics (every metric of smc_gym.metrics.METRICS, read at call time)
-KEY_COLUMNS = ("controller", "param", "value", "seed", "joint")
-TAIL_COLUMNS = ("terminated",)
-
-
-def csv_columns() -> tuple[str, ...]:
-    """robustness.csv's columns: the keys, every registered metric (:data:`smc_gym.metrics.METRICS`), terminated."""
-    from . import metrics
-
-    return (*KEY_COLUMNS, *[m.column for m in metrics.METRICS], *TAIL_COLUMNS)
-
-
-def _scale_pair(pair: Sequence[float], v: float) -> list[float]:
-    return [float(x) * v for x in pair]
-
-
-def _disturbance(sc: Scenario, v: float) -> dict:
-    if sc.disturbance.kind not in ("paper", "random"):
-        raise ConfigError(f"disturbance_scale: scenario {sc.name!r} has disturbance kind "
-                          f"{sc.disturbance.kind!r}; allowed: paper, random")
-    return {"disturbance": {"bias": _scale_pair(sc.disturbance.bias, v),
-                            "amplitude": _scale_pair(sc.disturbance.amplitude, v)}}
-
-
-def _noise(sc: Scenario, v: float) -> dict:
-    base = {k: getattr(sc.noise, k) for k in NOISE_UNIT} if sc.noise.enabled else NOISE_UNIT
-    return {"noise": {k: _scale_pair(p, v) for k, p in base.items()}}
-
-
-def _delay(sc: Scenario, v: float) -> dict:
-    return {"delay_steps": int(v)}
-
-
-def _friction(sc: Scenario, v: float) -> dict:
-    base = {k: getattr(sc.friction, k) for k in REFERENCE_FRICTION} if sc.friction.enabled else REFERENCE_FRICTION
-    return {"friction": {k: _scale_pair(p, v) for k, p in base.items()}}
-
-
-def _with_noise(sc: Scenario) -> dict:
-    return {} if sc.noise.enabled else {"noise": dict(NOISE_UNIT)}
-
-
-def _with_friction(sc: Scenario) -> dict:
-    return {} if sc.friction.enabled else {"friction": dict(REFERENCE_FRICTION)}
-
-
-@dataclass(frozen=True)
-class Param:
-    """A robustness parameter: its values' unit, the nominal value, the default grid, the reset option
-    that gives a row its value, and the scenario override the value stands for."""
-
-    name: str
-    unit: str
-    nominal: float
-    values: tuple[float, ...]
-    lower: float  #: smallest allowed value
-    upper: float  #: largest allowed value
-    option: str  #: the reset option of a row (smc_gym.envs.episode); "p": v x the scenario's plant
-    #: scenario overrides for value v (the value's meaning, its checks; None: the scenario as it is)
-    overrides: Callable[[Scenario, float], dict] | None = None
-    #: overrides of the batch's scenario: the effect switched on at scale 1 where the scenario lacks it
-    unit_overrides: Callable[[Scenario], dict] | None = None
-    integer: bool = False
-
-    def batch_scenario(self, sc: Scenario) -> Scenario:
-        """The scenario of the batch whose rows take their value through :attr:`option`."""
-        return sc if self.unit_overrides is None else sc.with_overrides(**self.unit_overrides(sc))
-
-    def options(self, sc: Scenario, value_of_row: np.ndarray) -> dict[str, np.ndarray]:
-        """The reset options giving row i the value ``value_of_row[i]`` on :meth:`batch_scenario`."""
-        if self.option == "p":
-            return {"p": value_of_row[:, None] * sc.plant().params.as_array()}
-        return {self.option: value_of_row.astype(np.int64) if self.integer else value_of_row}
-
-
-PARAMS: dict[str, Param] = {p.name: p for p in (
-    Param("arm_scale", "x plant p", 1.0, (0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0), 0.05, 20.0, "p"),
-    Param("disturbance_scale", "x tau_d", 1.0, (0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0), 0.0, 1e3,
-          "disturbance_scale", _disturbance),
-    Param("noise_scale", "x sigma", 0.0, (0.0, 1.0, 3.0, 10.0, 30.0), 0.0, 1e3, "noise_scale", _noise, _with_noise),
-    Param("delay_steps", "control periods", 0.0, (0, 1, 2, 3, 5, 7, 10), 0, 1000, "delay_steps", _delay,
-          integer=True),
-    Param("friction_scale", "x reference friction", 0.0, (0.0, 0.5, 1.0, 2.0, 5.0, 10.0), 0.0, 1e3,
-          "friction_scale", _friction, _with_friction),
-)}
-
-
-class PolicyFailed(ConfigError):
-    """A policy raised while it ran, or returned an action the env refuses: one line naming it, exit 2."""
-
-
-# --- running ----------------------------------------------------------------------------------------
-def _stochastic(sc: Scenario) -> bool:
-    """Whether seeds change the episode (noise, a random disturbance or a randomize section)."""
-    return bool(sc.noise.enabled or sc.disturbance.kind == "random" or sc.randomize.enabled)
-
-
-def _batch(sc: Scenario, policy_name: str, seeds: np.ndarray, options: dict | None) -> dict[str, np.ndarray]:
-    """One batch: rows seeded ``seeds``, reset with ``options`` (per-row values, or None)."""
-    from .closed_loop import closed_loop
-    from .envs import make_env
-    from .policies import make_policy
-
-    venv = make_env(sc, len(seeds))
-    try:
-        res = closed_loop(venv, make_policy(policy_name, venv), seeds=seeds, options=options)
-    except ConfigError:
-        raise
-    except Exception as exc:  # the policy raised, or returned an action the env refuses (shape, type)
-        raise PolicyFailed(f"policy {policy_name!r} on {sc.name}: {type(exc).__name__}: "
-                           f"{' '.join(str(exc).split())[:300]}") from None
-    finally:
-        venv.close()
-    return {**res.metrics, "terminated": np.repeat(res.terminated[:, None], 2, axis=1)}
-
-
-def seeds_per_value(sc: Scenario, param: Param, values: Sequence[float], n_seeds: int) -> list[int]:
-    """Runs of each value: ``n_seeds`` where the value's scenario is stochastic, else 1 (more would repeat
-    it); building each value's scenario checks the value."""
-    counts = []
-    for v in values:
-        scenario = sc if param.overrides is None else sc.with_overrides(**param.overrides(sc, v))
-        counts.append(n_seeds if _stochastic(scenario) else 1)
-    return counts
-
-
-def run_param(sc: Scenario, policy: str, param: Param, values: Sequence[float], n_seeds: int,
-              seed_base: int = 0) -> list[dict[str, Any]]:
-    """Long-format rows (one per value, seed, joint) of ``policy`` on ``sc`` with ``param`` at ``values``:
-    one batch, rows = values x seeds, each row's value through ``param.option``."""
-    counts = seeds_per_value(sc, param, values, n_seeds)
-    value_of_row = np.repeat(np.asarray(values, dtype=np.float64), counts)
-    seeds = np.concatenate([seed_base + np.arange(k) for k in counts])
-    batch_sc = param.batch_scenario(sc)
-    out = _batch(batch_sc, policy, seeds, param.options(batch_sc, value_of_row))
-    return [{"controller": policy, "param": param.name, "value": float(v), "seed": int(s), "joint": j + 1,
-             **{m: out[m][i, j] for m in out}}
-            for i, (v, s) in enumerate(zip(value_of_row, seeds, strict=True)) for j in range(2)]
-
-
-def run_monte_carlo(sc: Scenario, policy: str, n: int, seed_base: int = 0) -> list[dict[str, Any]]:
-    """Long-format rows of ``n`` samples of the scenario's ``randomize:`` section (one batch)."""
-    if not sc.randomize.enabled:
-        raise ConfigError(f"--monte-carlo: scenario {sc.name!r} has no randomize: section")
-    seeds = seed_base + np.arange(n)
-    out = _batch(sc, policy, seeds, None)
-    return [{"controller": policy, "param": "monte_carlo", "value": math.nan, "seed": int(s), "joint": j + 1,
-             **{m: out[m][i, j] for m in out}} for i, s in enumerate(seeds) for j in range(2)]
-
-
-# --- reports ----------------------------------------------------------------------------------------
-def _cell(v: Any) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return "1" if v else "0"  # as results.csv's terminated
-    if isinstance(v, (float, np.floating)):
-        return "" if math.isnan(v) else f"{float(v):.8g}"
-    return str(v)
-
-
-def robustness_csv(rows: Sequence[dict[str, Any]]) -> str:
-    """The long table; booleans 0/1 (as in results.csv), a name a spreadsheet would run as a formula
-    neutralized (:func:`smc_gym.leaderboard.report.csv_cell`)."""
-    from .leaderboard.report import csv_text
-
-    columns = csv_columns()
-    return csv_text(columns, [[_cell(r[c]) for c in columns] for r in rows])
-
-
-def _runs(rows: Sequence[dict[str, Any]]):
-    """{(controller, param): {(value, seed): (mean-joint RMSE [deg], terminated)}}."""
-    runs: dict[tuple[str, str], dict[tuple[float, int], list]] = {}
-    for r in rows:
-        key = (r["value"] if not math.isnan(r["value"]) else -1.0, r["seed"])
-        run = runs.setdefault((r["controller"], r["param"]), {}).setdefault(key, [0.0, False])
-        run[0] += r["rmse_deg"] / 2
-        run[1] = run[1] or bool(r["terminated"])
-    return runs
-
-
-def _fmt(x: float) -> str:
-    return "inf" if not math.isfinite(x) else f"{x:.3f}"
-
-
-def _code(name: str) -> str:
-    """A name in Markdown prose: as code where it is a plain word, else escaped text (no raw HTML)."""
-    from .leaderboard.report import md_escape
-
-    return f"`{name}`" if re.fullmatch(r"[\w.+-]+", name) else md_escape(name)
-
-
-def _seeds_lines(controllers: Sequence[str]) -> list[str]:
-    """How many training seeds each trained agent among ``controllers`` ran here: the one make_policy deploys
-    (agents/<name>/default_seed.txt) of the seeds it has; [] when no trained agent ran."""
-    from .policies import agents as deploy
-
-    parts = []
-    for c in controllers:
-        folder = Path(c) if Path(c).is_dir() else Path(deploy.AGENTS_DIR) / c
-        seeds = deploy.agent_seeds(folder)
-        if seeds:
-            parts.append(f"{_code(c)} seed {deploy.default_seed(folder)} of {len(seeds)} ({', '.join(map(str, seeds))})")
-    if not parts:
-        return []
-    return [f"Trained agents: 1 training seed each, the one `make_policy` deploys ({'; '.join(parts)}); their "
-            "medians and bands are over the scenario's seeds, not over training seeds, so they do not show the "
-            "spread between training seeds (the leaderboard runs every training seed).", ""]
-
-
-def robustness_md(rows: Sequence[dict[str, Any]], command: str, scenario: str, mc_scenario: str | None) -> str:
-    from .leaderboard.report import md_escape
-
-    runs = _runs(rows)
-    controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    params = list(dict.fromkeys(r["param"] for r in rows))
-    lines = ["# Robustness", "", f"Generated by `{command.replace('`', '')}`. Mean-joint RMSE (Eq. 58) per run, "
-             f"degrees, whole episode; a terminated run counts as inf. Scenario {_code(scenario)}"
-             + (f"; Monte Carlo over {_code(mc_scenario)}'s randomize section." if mc_scenario else "."), ""]
-    lines += _seeds_lines(controllers)
-    for param in params:
-        spec = PARAMS.get(param)
-        title = f"`{param}` ({spec.unit}, nominal {spec.nominal:g})" if spec else "Monte Carlo"
-        lines += [f"## {title}", "", "| controller | nominal | median | worst | within 1 deg |",
-                  "| --- | ---: | ---: | ---: | ---: |"]
-        for c in controllers:
-            r = runs.get((c, param))
-            if not r:
-                continue
-            vals = np.array([np.inf if term else x for x, term in r.values()])
-            nominal = [np.inf if t else x for (v, _), (x, t) in r.items() if spec and v == spec.nominal]
-            lines.append(f"| {md_escape(c)} | {_fmt(float(np.median(nominal))) if nominal else '-'} | "
-                         f"{_fmt(float(np.median(vals)))} | {_fmt(float(vals.max()))} | "
-                         f"{np.mean(vals <= WITHIN_DEG):.0%} |")
-        lines.append("")
-    return "\n".join(lines).rstrip() + "\n"
-
-
-def summary_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
-    """One line per parameter (and the Monte Carlo): the policies by median mean-joint RMSE over its runs,
-    best first, and the share of runs within :data:`WITHIN_DEG` (a terminated run counts as inf)."""
-    runs = _runs(rows)
-    lines = []
-    for param in dict.fromkeys(r["param"] for r in rows):
-        stats = []
-        for (c, p), r in runs.items():
-            if p == param:
-                vals = np.array([np.inf if term else x for x, term in r.values()])
-                stats.append((float(np.median(vals)), c, float(np.mean(vals <= WITHIN_DEG))))
-        stats.sort()
-        ranked = "  ".join(f"{i}. {c} {_fmt(med)} ({within:.0%})" for i, (med, c, within) in enumerate(stats, 1))
-        lines.append(f"{param}: {ranked}   [median mean-joint RMSE, deg (runs within {WITHIN_DEG:g} deg)]")
-    return lines
-
-
-def make_figures(rows: Sequence[dict[str, Any]], folder: Path) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    runs = _runs(rows)
-    controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    colors = {c: plt.get_cmap("tab20")(i % 20) for i, c in enumerate(controllers)}
-    written = []
-    folder.mkdir(parents=True, exist_ok=True)
-    for param in dict.fromkeys(r["param"] for r in rows):
-        fig, ax = plt.subplots(figsize=(7, 4.2))
-        for c in controllers:
-            r = runs.get((c, param))
-            if not r:
-                continue
-            xs = np.array(sorted({v for v, _ in r}))
-            per = [np.array([np.inf if t else x for (v, _), (x, t) in r.items() if v == xv]) for xv in xs]
-            if param == "monte_carlo":
-                y = np.sort(per[0])
-                ax.step(y, np.arange(1, len(y) + 1) / len(y), where="post", color=colors[c], label=c)
-                continue
-            med = np.array([np.median(p) for p in per])
-            ax.plot(xs, med, marker="o", ms=3, color=colors[c], label=c)
-            ax.fill_between(xs, [p.min() for p in per], [p.max() for p in per], color=colors[c], alpha=0.15)
-        if param == "monte_carlo":
-            ax.set(xscale="log", xlabel="mean-joint RMSE [deg]", ylabel="fraction of plants", title="Monte Carlo ECDF")
-            name = "monte_carlo_ecdf.png"
-        else:
-            spec = PARAMS[param]
-            ax.set(yscale="log", xlabel=f"{param} [{spec.unit}]", ylabel="mean-joint RMSE [deg]",
-                   title=f"Robustness: {param} (median, band: min-max over seeds)")
-            name = f"robustness_{param}.png"
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        fig.savefig(folder / name, dpi=110, metadata={"Software": None})
-        plt.close(fig)
-        written.append(name)
-    return written
 
 
 # --- CLI --------------------------------------------------------------------------------------------
@@ -420,53 +122,6 @@ class _Study:
     monte_carlo: list[tuple[Scenario, str, int]]
     scenario: str
     mc_scenario: str | None
-
-
-def _available(names: list[str], sc: Scenario) -> list[str]:
-    """The policies whose files are there; a trained agent without them is skipped with a one-line notice
-    (as in the evaluator)."""
-    from .envs import make_env
-    from .policies import PolicyUnavailable, make_policy
-
-    env, kept = make_env(sc, 1), []
-    try:
-        for n in names:
-            try:
-                make_policy(n, env)
-                kept.append(n)
-            except PolicyUnavailable as exc:
-                print(f"skipped {n}: {' '.join(str(exc).split())}", file=sys.stderr)
-            except ConfigError:
-                raise
-            except Exception as exc:  # a plugin's factory failing in its own way: one line naming it
-                raise ConfigError(f"controller {n!r}: building it failed: {type(exc).__name__}: "
-                                  f"{' '.join(str(exc).split())[:300]}") from None
-    finally:
-        env.close()
-    if not kept:
-        raise ConfigError("no policy to run: every one given was skipped (see the lines above)")
-    return kept
-
-
-def _check_size(sweeps: list, mc: list, args: argparse.Namespace) -> int:
-    """Refuse a batch over :data:`MAX_ROWS` runs, and a study whose estimated memory exceeds the limit
-    (:mod:`smc_gym.leaderboard.budget`: the ``jobs`` largest batches at once, every run's rows kept); one line."""
-    from .leaderboard import budget
-
-    batches, counted = [], {}  # (runs, noisy) per work item; runs per (param, values), the same for every policy
-    for sc, _, param, vals in sweeps:
-        if (param.name, vals) not in counted:
-            counted[param.name, vals] = sum(seeds_per_value(sc, param, vals, args.seeds))
-        runs = counted[param.name, vals]
-        if runs > MAX_ROWS:
-            raise ConfigError(f"--param {param.name}: {len(vals)} values x --seeds {args.seeds} = {runs} runs in one "
-                              f"batch; allowed at most {MAX_ROWS} (use fewer values or seeds)")
-        batches.append((runs, param.batch_scenario(sc).noise.enabled))
-    batches += [(n, sc.noise.enabled) for sc, _, n in mc]
-    jobs = args.jobs or min(2, os.cpu_count() or 1)
-    working = sorted((budget.rollout_bytes(n, noisy) for n, noisy in batches), reverse=True)[:jobs]
-    need = budget.BASE_BYTES + sum(working) + sum(n for n, _ in batches) * budget.RESULT_ROW_BYTES
-    return budget.check_bytes(need, "--seeds, --values, --monte-carlo, --controllers or --jobs")
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -527,8 +182,8 @@ def build_study(args: argparse.Namespace) -> _Study:
             if not mc_sc.randomize.enabled:
                 raise ConfigError(f"--monte-carlo: scenario {mc_name!r} has no randomize: section")
             mc = [(mc_sc, n, args.monte_carlo or DEFAULT_MC_SAMPLES) for n in names]
-    _check_size(sweeps, mc, args)  # before building any policy
-    kept = set(_available(names, sc))  # last: a notice only once the command line is known to be good
+    check_size(sweeps, mc, args.seeds, args.jobs)  # before building any policy
+    kept = set(available(names, sc))  # last: a notice only once the command line is known to be good
     return _Study([t for t in sweeps if t[1] in kept], [t for t in mc if t[1] in kept], sc.name, mc_name)
 
 

@@ -11,5 +11,7 @@ module                    concept
 ``run``                   one batch per job on the native vector env -> :class:`RunResult`
 ``summary``               per (scenario, policy) mean/std over runs, and the ranking
 ``report``                results.csv, settling_sweep.csv, provenance.json, Markdown tables
+``robustness_sweep``      the robustness parameters and their batches (CLI: :mod:`smc_gym.robustness`)
+``robustness_report``     robustness.csv, robustness.md, the summary lines and the robustness figures
 ========================  =====================================================================
 """

@@ -4,6 +4,7 @@ import pandas as pd
 import pytest
 
 from smc_gym import robustness
+from smc_gym.leaderboard import robustness_sweep
 from smc_gym.robustness import PARAMS, run_param
 from smc_gym.scenarios import load_scenario
 
@@ -93,8 +94,8 @@ def test_sweep_is_one_batch_whose_rows_equal_the_scenarios_of_their_values(name,
     scenario with v applied as a scenario field (arm_scale: the plant v x heavy, nominal kept heavy)."""
     param, values = PARAMS[name], SWEEPS[name]
     batches = []
-    real = robustness._batch
-    monkeypatch.setattr(robustness, "_batch", lambda *a: batches.append(a[3]) or real(*a))
+    real = robustness_sweep._batch
+    monkeypatch.setattr(robustness_sweep, "_batch", lambda *a: batches.append(a[3]) or real(*a))
     rows = run_param(SHORT, "proposed", param, values, n_seeds=2)
     assert len(batches) == 1 and batches[0] is not None  # one batch, the values as reset options
     heavy = SHORT.plant().params.as_array()
@@ -107,7 +108,7 @@ def test_sweep_is_one_batch_whose_rows_equal_the_scenarios_of_their_values(name,
         else:
             sc = SHORT.with_overrides(**param.overrides(SHORT, v))
         seeds = sorted(got[v])
-        assert seeds == ([0, 1] if robustness._stochastic(sc) else [0])  # deterministic values: one seed
+        assert seeds == ([0, 1] if robustness_sweep._stochastic(sc) else [0])  # deterministic values: one seed
         rmse, terminated = _scenario_run(sc, "proposed", seeds)
         np.testing.assert_allclose([got[v][s] for s in seeds], rmse, rtol=1e-12, atol=0)
         assert not terminated.any()
