@@ -14,6 +14,7 @@ import smc_gym
 from smc_gym import paper_fit
 from smc_gym.paper import claims
 from smc_gym.paper import fit as pf
+from smc_gym.paper import fit_grid
 from smc_gym.paper import zhang2022
 from smc_gym.config_io import ConfigError
 from smc_gym.metrics import aae_deg, rmse_deg
@@ -119,18 +120,18 @@ def test_noise_scale_equals_the_envs_own_noise():
     base = load_scenario("case2", arm="unit")
     windows = [(0, 150), (75, 150)]
     q0, dq0, seeds = np.array([[1.0, 0.0], [0.3, 1.2]]), np.zeros((2, 2)), np.array([4, 7])
-    m, _ = pf._run(base, q0, dq0, seeds, np.array([3.0, 0.0]), windows)
+    m, _ = fit_grid._run(base, q0, dq0, seeds, np.array([3.0, 0.0]), windows)
     loud = base.with_overrides(noise={"sigma_q": [3e-3, 3e-3], "sigma_dq": [3e-2, 3e-2]})
     quiet = base.with_overrides(noise={"sigma_q": [0.0, 0.0], "sigma_dq": [0.0, 0.0]})
     for row, sc in enumerate((loud, quiet)):
-        want, _ = pf._run(sc, q0[row:row + 1], dq0[row:row + 1], seeds[row:row + 1], None, windows)
+        want, _ = fit_grid._run(sc, q0[row:row + 1], dq0[row:row + 1], seeds[row:row + 1], None, windows)
         np.testing.assert_allclose(m[:, :, :, row], want[:, :, :, 0], rtol=1e-9)
     assert not np.allclose(m[1, :, 0, 0], m[1, :, 0, 1])  # the noise level matters at all
 
 
 def test_a_noise_level_the_env_cannot_scale_to_is_refused():
     with pytest.raises(ConfigError, match=r"grid\.noise \(0\.001, 0\.5\): allowed: multiples of"):
-        pf._rows(pf.Grid(noise=((1e-3, 0.5),)), np.zeros(2), load_scenario("case2").noise.scale())
+        fit_grid._rows(pf.Grid(noise=((1e-3, 0.5),)), np.zeros(2), load_scenario("case2").noise.scale())
 
 
 def test_the_paper_table_is_zhang2022s_and_the_scoring_the_paper_checks():
@@ -149,7 +150,7 @@ def test_failed_rows_mark_the_setting_and_rank_it_last(tmp_path, monkeypatch):
     # from rest the joints stay below 2 rad/s in 0.3 s; "matched" starts at dq_d(0) = [3, 0] rad/s, beyond
     # the limit: the env refuses that start, and the setting fails at step 0
     (tmp_path / "slow.yaml").write_text("extends: case2\nmax_joint_speed: 2.5\n")
-    monkeypatch.setattr(pf, "BASE_SCENARIO", str(tmp_path / "slow.yaml"))
+    monkeypatch.setattr(fit_grid, "BASE_SCENARIO", str(tmp_path / "slow.yaml"))
     grid = pf.Grid(arms=("unit",), mass_scales=(1.0,), e0_1=(1.5,), e0_2=(0.0,), rates=("matched", "rest"),
                    noise=((0.0, 0.0),), seeds=1, horizons=(0.3,), windows=("whole",))
     df = pf.fit(grid, jobs=1)
