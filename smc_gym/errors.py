@@ -12,7 +12,7 @@ Its children, each defined beside the code that raises it:
 - :class:`smc_gym.leaderboard.plan.EvalError`: the evaluator's bad input or failed run;
 - :class:`PolicyUnavailable` (also a FileNotFoundError; also ``smc_gym.policies.PolicyUnavailable``): a
   policy's files are missing;
-- :class:`smc_gym.rl.train.RunFailed`: a training seed failed.
+- :class:`smc_gym.rl.seed_folder.RunFailed`: a training seed failed.
 """
 from __future__ import annotations
 

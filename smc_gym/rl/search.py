@@ -432,7 +432,7 @@ def run_trial(task: TrialTask) -> dict[str, Any]:
     raised (e.g. non-finite losses)."""
     import optuna
 
-    from .train import deterministic_torch, train
+    from .learner import deterministic_torch, train
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.load_study(study_name=task.study_name, storage=task.storage, pruner=_pruner(task))

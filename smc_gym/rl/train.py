@@ -54,32 +54,26 @@ bit-equality across platforms, library versions or thread counts.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import csv
 import importlib.util
-import json
-import math
 import os
-import shutil
 import sys
-import tempfile
-import time
-import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ..config_io import ConfigError
-from ..output import OutputError, OutputSet, check_out_dir
-from ..parallel import WorkerDied
-from ..provenance import portable_command, versions
-from .algorithms import ALGOS, algo_spec
+from ..output import OutputError
+from ..provenance import portable_command
+from .algorithms import ALGOS
 from .config import AgentConfig, load_agent_config
+from .learner import planned_periods, rollout_periods, shifted_reference_overrides
+from .seed_folder import (OUTPUT_FILES, RunFailed, build_seed, check_out, install_seed, install_seed_files,
+                          print_installed, restore_hidden_seeds, seed_task, worker_seed_task)
 
-OUTPUT_FILES = ("agent.json", "actor.safetensors", "model.zip", "config.yaml", "command.txt", "seed.txt",
-                "versions.txt", "learning_curve.csv", "learning_curve.png", "train_info.json")
+__all__ = ["BACKENDS", "DEFAULT_OUT", "OUTPUT_FILES", "RunFailed", "build_parser", "build_seed", "child_argv",
+           "install_seed", "install_seed_files", "main", "parse_seeds", "planned_periods", "resolve",
+           "rollout_periods", "run", "seed_task", "shifted_reference_overrides", "worker_seed_task"]
+
 DEFAULT_OUT = "agents"  #: the default --out is DEFAULT_OUT/<agent> under the current folder
 
 
@@ -147,285 +141,6 @@ def resolve(args: argparse.Namespace) -> AgentConfig:
     return cfg
 
 
-# --- environments ------------------------------------------------------------------------------------
-def make_base(cfg: AgentConfig, env: Any):
-    if not cfg.residual:
-        return None
-    from ..policies import make_policy
-
-    return make_policy(cfg.residual, env)
-
-
-def shifted_reference_overrides(cfg: AgentConfig, rank: int) -> dict[str, Any]:
-    """Scenario overrides of training env ``rank``: the training horizon and, with
-    ``train_time_shifts = k > 1``, the sine reference started (rank mod k)/k of its period later,
-    q_d(t) -> q_d(t + delta), with q0 = q_d(delta) + the scenario's initial error q0 - q_d(0)."""
-    import math as _m
-
-    from ..scenarios import load_scenario
-
-    overrides: dict[str, Any] = {"horizon": cfg.train_horizon} if cfg.train_horizon else {}
-    k = cfg.train_time_shifts
-    if k > 1 and rank % k:
-        sc = load_scenario(cfg.scenario)
-        ref = sc.reference
-        if ref.kind != "sine":
-            raise ConfigError(f"train_time_shifts={k}: needs a sine reference, scenario {sc.name!r} has {ref.kind!r}")
-        delta = (rank % k) / k * 2 * _m.pi / ref.omega[0]
-        phase = [p + w * delta for p, w in zip(ref.phase, ref.omega, strict=True)]
-        qd0 = [o + a * _m.sin(p) for o, a, p in zip(ref.offset, ref.amplitude, ref.phase, strict=True)]
-        qd_delta = [o + a * _m.sin(p) for o, a, p in zip(ref.offset, ref.amplitude, phase, strict=True)]
-        overrides["reference"] = {"phase": phase}
-        overrides["q0"] = [q + b - a for q, a, b in zip(sc.q0, qd0, qd_delta, strict=True)]
-    return overrides
-
-
-def make_train_env(cfg: AgentConfig, seed: int):
-    """n_envs training envs as an SB3 DummyVecEnv (VecNormalize on top when ``normalize``).
-
-    Built like SB3's make_vec_env (gym.make, action_space.seed(seed + rank), Monitor, wrappers,
-    venv.seed(seed)), with per-env scenario overrides (see shifted_reference_overrides)."""
-    import gymnasium as gym
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from .. import ENV_ID
-    from .residual import ResidualWrapper
-
-    def make(rank: int):
-        def init() -> gym.Env:
-            env = gym.make(ENV_ID, render_mode="rgb_array", scenario=cfg.scenario,
-                           **shifted_reference_overrides(cfg, rank))
-            env.action_space.seed(seed + rank)
-            env = Monitor(env)
-            env = ResidualWrapper(env, base=make_base(cfg, env), beta=cfg.beta,
-                                  include_base_action=cfg.include_base_action, action_repeat=cfg.action_repeat,
-                                  observation=cfg.observation)
-            if cfg.reward_clip is not None:
-                env = gym.wrappers.ClipReward(env, min_reward=-cfg.reward_clip)
-            return env
-
-        return init
-
-    venv = DummyVecEnv([make(i) for i in range(cfg.n_envs)])
-    venv.seed(seed)
-    if cfg.normalize or cfg.normalize_reward:
-        venv = VecNormalize(venv, norm_obs=cfg.normalize, norm_reward=cfg.normalize_reward,
-                            clip_obs=cfg.clip_obs, gamma=cfg.hyperparams.gamma)
-    return venv
-
-
-def make_eval_env(cfg: AgentConfig, scenario: str):
-    """The evaluation env of ``scenario``: one row of the native vector env (the closed loop's env)."""
-    from ..envs import make_env
-    from ..scenarios import load_scenario
-
-    return make_env(load_scenario(scenario, **({"horizon": cfg.eval_horizon} if cfg.eval_horizon else {})), 1)
-
-
-# --- reproducibility ---------------------------------------------------------------------------------
-@contextlib.contextmanager
-def deterministic_torch():
-    """One torch thread and deterministic algorithms for the run; restored afterwards."""
-    import torch as th
-
-    threads, det = th.get_num_threads(), th.are_deterministic_algorithms_enabled()
-    th.set_num_threads(1)
-    th.use_deterministic_algorithms(True)
-    try:
-        yield
-    finally:
-        th.set_num_threads(threads)
-        th.use_deterministic_algorithms(det)
-
-
-def package_versions() -> dict[str, str]:
-    return versions(("smc-gym", "stable-baselines3", "torch", "gymnasium", "numpy", "PyYAML", "tqdm", "matplotlib",
-                     "tensorboard"), platform_name=True)
-
-
-# --- training ----------------------------------------------------------------------------------------
-def rollout_periods(cfg: AgentConfig) -> int:
-    """Control periods of one SB3 rollout: n_steps (on-policy) or train_freq (off-policy) decisions per
-    env x n_envs x action_repeat control periods per decision (SB3 learns in whole rollouts)."""
-    hp = cfg.hyperparams
-    per_env = hp.n_steps if hasattr(hp, "n_steps") else hp.train_freq
-    return per_env * cfg.n_envs * cfg.action_repeat
-
-
-def planned_periods(cfg: AgentConfig) -> int:
-    """The control periods a run of ``cfg`` trains: n_timesteps rounded up to whole rollouts."""
-    r = rollout_periods(cfg)
-    return max(1, math.ceil(cfg.n_timesteps / r)) * r
-
-
-def train(cfg: AgentConfig, workdir: Path, progress: bool = True,
-          on_eval: Callable[[dict[str, Any]], bool] | None = None, prefix: str = "") -> dict[str, Any]:
-    """Train ``cfg`` for :func:`planned_periods` control periods and write the best model's files (deploy
-    files, model.zip, vecnormalize.pkl) and the learning curve into ``workdir``. Returns train_info.
-    ``on_eval(row)`` is called after each tracking evaluation; False stops training early
-    (``train_info["stopped_early"]``). ``prefix`` starts every line logged."""
-    from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.utils import set_random_seed
-
-    from .callbacks import ProgressBar, TrackingEvalCallback
-
-    set_random_seed(cfg.seed)
-    venv = make_train_env(cfg, cfg.seed)
-    vecnormalize = venv if cfg.normalize else None
-    algo_cls = algo_spec(cfg.algo).model_class()
-    tb = importlib.util.find_spec("tensorboard") is not None
-    model = algo_cls(cfg.policy, venv, seed=cfg.seed, device="cpu", verbose=0,
-                     policy_kwargs=cfg.policy_kwargs.to_sb3(cfg.algo), tensorboard_log=str(workdir / "tb") if tb else None,
-                     **cfg.hyperparams.to_sb3(venv.action_space.shape[0]))
-    total = planned_periods(cfg)
-    bar = ProgressBar(total, cfg.action_repeat, enabled=progress)
-    evaluator = TrackingEvalCallback(cfg, lambda name: make_eval_env(cfg, name), lambda env: make_base(cfg, env),
-                                     vecnormalize, workdir, log=lambda text: bar.write(prefix + text), on_eval=on_eval)
-    if total != cfg.n_timesteps:
-        bar.write(f"{prefix}budget: {cfg.n_timesteps} control periods asked, {total} trained (whole rollouts of "
-                  f"{rollout_periods(cfg) // (cfg.n_envs * cfg.action_repeat)} decisions x {cfg.n_envs} envs x "
-                  f"{cfg.action_repeat} control periods)")
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=total // cfg.action_repeat, callback=CallbackList([bar, evaluator]),
-                tb_log_name=cfg.name, progress_bar=False)
-    wall = time.perf_counter() - t0
-    venv.close()
-    write_learning_curve(evaluator.rows, workdir, evaluator.base_eval, cfg.residual)
-    best = next(r for r in evaluator.rows if r["timesteps"] == evaluator.best_step and r["best"])
-    info = {
-        "agent": cfg.name, "algo": cfg.algo, "residual": cfg.residual, "scenario": cfg.scenario,
-        "n_timesteps": cfg.n_timesteps, "control_periods_planned": total,
-        "control_periods_trained": int(model.num_timesteps * cfg.action_repeat),
-        "seed": cfg.seed, "wall_time_s": round(wall, 1), "eval_time_s": round(evaluator.eval_seconds, 1),
-        "steps_per_s": round(model.num_timesteps * cfg.action_repeat / wall, 1),
-        "best_timesteps": evaluator.best_step, "best_by": cfg.best_by, "best_score": best["score"],
-        "best_eval": {k: v for k, v in best.items() if "/" in k},
-        "base_eval": {n: {k: v for k, v in m.items() if k.startswith(("rmse", "aae"))}
-                      for n, m in evaluator.base_eval.items()},
-        "tensorboard": tb, "stopped_early": evaluator.stopped,
-    }
-    return info
-
-
-def write_learning_curve(rows: list[dict[str, Any]], workdir: Path, base_eval: dict | None = None,
-                         base_name: str | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    keys = list(rows[0]) if rows else ["timesteps"]
-    with open(workdir / "learning_curve.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=keys, lineterminator="\n")
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
-    x = [r["timesteps"] for r in rows]
-    for key in keys:
-        if key.endswith("/rmse_mean"):
-            y = [r[key] if math.isfinite(r[key]) else math.nan for r in rows]
-            line, = ax1.plot(x, y, marker="o", ms=3, label=key.split("/")[0])
-            base = (base_eval or {}).get(key.split("/")[0])
-            if base is not None and math.isfinite(base["rmse_mean"]):
-                ax1.axhline(base["rmse_mean"], color=line.get_color(), ls="--", lw=1,
-                            label=f"{key.split('/')[0]}: {base_name} alone")
-    ax1.set(xlabel="control periods trained", ylabel="mean RMSE over both joints [deg]",
-            title="tracking evaluation (deterministic, full scenario)")
-    best = [r["timesteps"] for r in rows if r.get("best")]
-    if best:
-        ax1.axvline(best[-1], color="0.6", ls=":", label="best model")
-    if any(math.isfinite(r[k]) for r in rows for k in keys if k.endswith("/rmse_mean")):
-        ax1.set_yscale("log")
-    ax1.legend(fontsize=8)
-    ax2.plot(x, [r["train_episode_return"] for r in rows], marker="o", ms=3)
-    ax2.set(xlabel="control periods trained", ylabel="training episode return", title="training episodes (Monitor)")
-    fig.savefig(workdir / "learning_curve.png", dpi=90)
-    plt.close(fig)
-
-
-# --- output folder -----------------------------------------------------------------------------------
-class RunFailed(WorkerDied):
-    """A seed of ``--seeds`` failed in its worker; the message is one line naming the seed."""
-
-
-def check_out(text: str) -> Path:
-    """The agent folder named by ``--out``, checked before anything is trained (:func:`smc_gym.output.
-    check_out_dir`; not the current, parent or root folder): a one-line OutputError."""
-    out = check_out_dir(text, flag="--out")
-    if out.name in ("", ".", ".."):
-        raise OutputError(f"--out {text!r}: name an agent folder, not the current, parent or root folder")
-    return out
-
-
-def restore_hidden_seeds(out: Path) -> list[str]:
-    """Finish installs of the earlier two-rename scheme (``.seed-<k>.old-*/seed-<k>``, the old folder
-    hidden before the new one moved in): a hidden folder with no ``seed-<k>`` beside it is put back,
-    one beside a ``seed-<k>`` is deleted. Returns one line per folder handled."""
-    lines = []
-    for hidden in sorted(out.glob(".seed-*.old-*")) if out.is_dir() else []:
-        name = hidden.name[1:].split(".old-", 1)[0]
-        old = hidden / name
-        if old.is_dir() and not old.is_symlink() and not os.path.lexists(out / name):
-            os.rename(old, out / name)
-            lines.append(f"restored {out / name} from {hidden.name}")
-        shutil.rmtree(hidden, ignore_errors=True)
-    return lines
-
-
-def install_seed_files(files: dict[str, bytes], out: Path, seed: int, write_default: bool = True,
-                       force: bool = True) -> Path:
-    """Install the seed folder ``files`` ({relative name: bytes}) as ``out/seed-<seed>`` in one step (an
-    :class:`~smc_gym.output.OutputSet` unit); ``default_seed.txt`` = seed when missing and
-    ``write_default``; an existing seed folder is replaced only if ``force``. Returns the seed folder."""
-    from ..policies.agents import DEFAULT_SEED_FILE, seed_dir
-
-    target = seed_dir(out, seed)
-    with OutputSet(out, tool="train", targets=[f"{target.name}/"], units=[target.name], manifest=False) as o:
-        if target.exists() and not force:
-            raise OutputError(f"--out {out}: {target.name} exists; pass --force to replace it")
-        for rel, data in files.items():
-            o.write_bytes(f"{target.name}/{rel}", data)  # names checked: relative, inside the folder
-        if write_default and not (out / DEFAULT_SEED_FILE).exists():
-            o.write_text(DEFAULT_SEED_FILE, f"{seed}\n")
-        o.commit()
-    return target
-
-
-def _read_tree(folder: Path) -> dict[str, bytes]:
-    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
-
-
-def install_seed(tmp: Path, out: Path, seed: int, write_default: bool = True, force: bool = True) -> Path:
-    """Install the finished folder ``tmp`` as ``out/seed-<seed>`` (see :func:`install_seed_files`)."""
-    return install_seed_files(_read_tree(tmp), out, seed, write_default, force)
-
-
-def build_seed(cfg: AgentConfig, workdir: Path, command: str, progress: bool = True, prefix: str = "") -> dict[str, Any]:
-    """Train ``cfg`` (its seed, deterministic torch) and write every file of its seed folder into the
-    empty folder ``workdir``; returns train_info."""
-    with deterministic_torch():
-        info = train(cfg, workdir, progress=progress, prefix=prefix)
-    (workdir / "config.yaml").write_text(
-        f"# resolved config of agent {cfg.name!r}; load with smc_gym.rl.load_agent_config\n"
-        + yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    (workdir / "command.txt").write_text(command + "\n")
-    (workdir / "seed.txt").write_text(f"{cfg.seed}\n")
-    (workdir / "versions.txt").write_text("".join(f"{k}=={v}\n" for k, v in package_versions().items()))
-    (workdir / "train_info.json").write_text(json.dumps(info, indent=2) + "\n")
-    missing = [f for f in OUTPUT_FILES if not (workdir / f).is_file()]
-    if missing:
-        raise RuntimeError(f"training finished without {', '.join(missing)}")
-    return info
-
-
-def _wrote(cfg: AgentConfig, target: Path, info: dict[str, Any], prefix: str = "") -> None:
-    first = cfg.evaluation_scenarios[0]
-    print(f"{prefix}wrote {target}: best {first} mean RMSE {info['best_eval'][first + '/rmse_mean']:.4g} deg at "
-          f"{info['best_timesteps']} steps; {info['wall_time_s']} s ({info['steps_per_s']} steps/s)", flush=True)
-
-
 # --- one seed, many seeds ----------------------------------------------------------------------------
 def child_argv(args: argparse.Namespace, seed: int, progress: bool) -> list[str]:
     """The single-seed command line (after ``python -m smc_gym.train``) of seed ``seed``, recorded in its
@@ -437,28 +152,6 @@ def child_argv(args: argparse.Namespace, seed: int, progress: bool) -> list[str]
     argv += ["--seed", str(seed)] + (["--out", args.out] if args.out is not None else [])
     return argv + ([] if progress else ["--no-progress"])
 
-
-def seed_task(task: tuple[dict, str, bool, str]) -> dict[str, Any]:
-    """Train config ``task[0]`` (AgentConfig.to_dict(), seed included) with command line ``task[1]``,
-    progress bar ``task[2]`` and line prefix ``task[3]`` in a temporary folder; returns {"info", "files":
-    {relative name: bytes}} (the caller installs the seed folder)."""
-    cfg = AgentConfig.from_dict(task[0])
-    tmp = Path(tempfile.mkdtemp(prefix=f"smc-gym-seed-{cfg.seed}-"))
-    try:
-        info = build_seed(cfg, tmp, task[1], progress=task[2], prefix=task[3])
-        return {"info": info, "files": _read_tree(tmp)}
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def worker_seed_task(task: tuple[dict, str, bool, str]) -> dict[str, Any]:
-    """:func:`seed_task` in a worker process or Ray task: a failure is returned as {"error": one line}
-    (its traceback printed to this worker's stderr). Module level, so that Ray can import it."""
-    try:
-        return seed_task(task)
-    except Exception as exc:
-        traceback.print_exc()
-        return {"error": " ".join(f"{type(exc).__name__}: {exc}".split())[:300]}
 
 
 def run(argv: Sequence[str] | None = None) -> list[Path]:
@@ -507,7 +200,7 @@ def run(argv: Sequence[str] | None = None) -> list[Path]:
             raise RunFailed(f"seed {cfg.seed}: training failed ({result['error']})")
         target = install_seed_files(result["files"], out, cfg.seed, write_default=cfg.seed == cfgs[0].seed,
                                     force=args.force)
-        _wrote(cfg, target, result["info"], prefix=tasks[i][3])
+        print_installed(cfg, target, result["info"], prefix=tasks[i][3])
 
     run_tasks(seed_task if in_process else worker_seed_task, tasks, jobs=jobs, backend=args.backend,
               address=args.address, on_result=install, describe=lambda t: f"seed {t[0]['seed']}")

@@ -20,6 +20,7 @@ import smc_gym  # noqa: F401
 from smc_gym.config_io import CONFIG_DIR, ConfigError
 from smc_gym.rl.config import AgentConfig, agent_config_names, load_agent_config
 from smc_gym.policies.observation import rl_observation
+from smc_gym.rl import seed_folder
 from smc_gym.rl import train as train_mod
 from smc_gym.rl.algorithms import ALGORITHMS, actor_from_model
 from smc_gym.policies.agents import AgentPolicy, DeploySpec, ObsNormalizer, load_agent, seed_dir
@@ -298,7 +299,7 @@ def test_time_shifted_training_envs_keep_the_initial_error():
     ("sac", {"policy_kwargs": {"ortho_init": True}}, "ortho_init: not accepted by sac"),
 ])
 def test_hostile_hyperparameters_exit_2_before_training(tmp_path, capsys, monkeypatch, algo, data, match):
-    monkeypatch.setattr(train_mod, "train", lambda *a, **k: pytest.fail("trained despite a bad value"))
+    monkeypatch.setattr(seed_folder, "train", lambda *a, **k: pytest.fail("trained despite a bad value"))
     cfg = _write(tmp_path / "bad.yaml", {"algo": algo, **data})
     if match.endswith("=inf") or match.endswith("=-inf"):  # config_io's finiteness gate words it its own way
         name, value = match.split("=")
@@ -327,7 +328,7 @@ def tiny_sac(tmp_path):
     ("{file}/agent", "a-file exists and is not a directory"),
 ])
 def test_bad_out_exits_2_before_training(tmp_path, capsys, monkeypatch, tiny_sac, out, match):
-    monkeypatch.setattr(train_mod, "train", lambda *a, **k: pytest.fail("trained despite a bad --out"))
+    monkeypatch.setattr(seed_folder, "train", lambda *a, **k: pytest.fail("trained despite a bad --out"))
     monkeypatch.chdir(tmp_path)
     (tmp_path / "a-file").write_text("keep")
     before = sorted(p.name for p in tmp_path.iterdir())
@@ -368,7 +369,7 @@ def _ours(tmp: Path) -> list[Path]:
                                            (KeyboardInterrupt(), 130, "interrupted")])
 def test_signal_during_training_installs_nothing_and_exits_128_plus_signal(tmp_path, capsys, monkeypatch, tiny_sac,
                                                                           own_tmp, exc, code, line):
-    monkeypatch.setattr(train_mod, "train", _fake_train(exc))
+    monkeypatch.setattr(seed_folder, "train", _fake_train(exc))
     out = tmp_path / "runs" / "agent"
     assert main(["--algo", "sac", "--config", str(tiny_sac), "--out", str(out), "--no-progress"]) == code
     assert capsys.readouterr().err.strip().splitlines() == [line]
@@ -376,7 +377,7 @@ def test_signal_during_training_installs_nothing_and_exits_128_plus_signal(tmp_p
 
 
 def test_error_during_training_installs_nothing(tmp_path, monkeypatch, tiny_sac, own_tmp):
-    monkeypatch.setattr(train_mod, "train", _fake_train(RuntimeError("boom")))
+    monkeypatch.setattr(seed_folder, "train", _fake_train(RuntimeError("boom")))
     out = tmp_path / "runs" / "agent"
     with pytest.raises(RuntimeError, match="boom"):
         train_mod.run(["--algo", "sac", "--config", str(tiny_sac), "--out", str(out), "--no-progress"])
@@ -411,7 +412,7 @@ def test_an_existing_seed_folder_is_replaced_only_with_force(tmp_path, capsys, m
     out = tmp_path / "agent"
     (out / "seed-0").mkdir(parents=True)
     (out / "seed-0" / "model.zip").write_text("shipped")
-    monkeypatch.setattr(train_mod, "train", lambda *a, **k: pytest.fail("trained despite an existing seed-0"))
+    monkeypatch.setattr(seed_folder, "train", lambda *a, **k: pytest.fail("trained despite an existing seed-0"))
     assert main(["--algo", "sac", "--config", str(tiny_sac), "--out", str(out), "--no-progress"]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [
         f"error: --out {out}: seed-0 exists; pass --force to replace it"]
@@ -474,7 +475,7 @@ def test_a_seed_hidden_by_the_earlier_install_scheme_is_restored(tmp_path, capsy
     stale = out / ".seed-1.old-def456" / "seed-1"  # ... after the second one: the new seed-1 is in place
     stale.mkdir(parents=True)
     (out / "seed-1").mkdir()
-    monkeypatch.setattr(train_mod, "train", lambda *a, **k: pytest.fail("trained despite an existing seed-0"))
+    monkeypatch.setattr(seed_folder, "train", lambda *a, **k: pytest.fail("trained despite an existing seed-0"))
     assert main(["--algo", "sac", "--config", str(tiny_sac), "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"restored {out / 'seed-0'} from .seed-0.old-abc123",
@@ -537,7 +538,7 @@ def test_a_dead_seed_worker_fails_the_run_and_stops_the_others(tmp_path, capsys,
             os.kill(os.getpid(), signal.SIGKILL)
         time.sleep(120)
 
-    monkeypatch.setattr(train_mod, "build_seed", fake_build)  # inherited by the forked workers
+    monkeypatch.setattr(seed_folder, "build_seed", fake_build)  # inherited by the forked workers
     out = tmp_path / "agent"
     assert main(["--algo", "sac", "--config", str(tiny_sac), "--out", str(out), "--seeds", "1,2", "--jobs", "2",
                  "--no-progress"]) == 2
