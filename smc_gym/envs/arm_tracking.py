@@ -33,7 +33,6 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import logger, spaces
-from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -42,8 +41,9 @@ from .. import ARM_ENV_ID
 from ..arms import kernel as K
 from ..arms.kernel import ADVANCED, BAD_ACTION, BAD_STATE, SPEED
 from ..arms.arm import ARMS, SerialArm
-from .two_link_tracking import NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, check_action_dtype, closed_error
-from .vector import _count, _time_limit
+from .two_link_tracking import (NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, VECTOR_STEP_BEFORE_RESET, check_action_dtype,
+                                closed_error, step_error)
+from .vector import _count, _time_limit, recorded_seed, row_generators
 
 #: [N m] the torque limit of a joint whose URDF gives none (effort 0: two-link, puma560): the two-link
 #: scenarios' tau_max
@@ -441,10 +441,7 @@ class ArmTrackingEnv(gym.Env):
 
     def step(self, action):
         if self._needs_reset:
-            if self._closed:
-                raise closed_error(self)
-            raise ResetNeeded("step() before reset() or after the episode ended (terminated or truncated): "
-                              "call reset() first")
+            raise step_error(self, self._closed)
         n = self.dof
         a = np.asarray(action)
         if a.shape != (n,):
@@ -509,23 +506,14 @@ class ArmTrackingVectorEnv(VectorEnv):
 
     @property
     def np_random_seed(self):
-        if self._np_random_seed is None:
-            return tuple(int(r.bit_generator.seed_seq.entropy) for r in self._rngs)
-        return self._np_random_seed
+        return recorded_seed(self._np_random_seed, self._rngs)
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         if self.closed:
             raise closed_error(self)
         N = self.num_envs
         if seed is not None:
-            if isinstance(seed, (int, np.integer)):
-                seeds, self._np_random_seed = [int(seed) + i for i in range(N)], int(seed)
-            else:
-                seeds = [int(s) for s in seed]
-                self._np_random_seed = tuple(seeds)
-            if len(seeds) != N:
-                raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={N}")
-            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+            self._rngs, self._np_random_seed = row_generators(seed, N)
         opts = parse_options(options, self.task, N, vector=True)
         if "delay_steps" in opts:
             self._rows.fit_delay(int(opts["delay_steps"].max()))
@@ -536,9 +524,7 @@ class ArmTrackingVectorEnv(VectorEnv):
 
     def step(self, actions):
         if self._needs_reset:
-            if self.closed:
-                raise closed_error(self)
-            raise ResetNeeded("step() before reset(): call reset() first")
+            raise step_error(self, self.closed, VECTOR_STEP_BEFORE_RESET)
         N, n = self.num_envs, self.dof
         a = np.asarray(actions)
         if a.shape != (N, n):

@@ -92,6 +92,17 @@ def closed_error(env) -> ClosedEnvironmentError:
                                   "make a new env")
 
 
+#: ResetNeeded message of a single env's step() before reset() or after the end.
+STEP_BEFORE_RESET = "step() before reset() or after the episode ended (terminated or truncated): call reset() first"
+#: ResetNeeded message of a vector env's step() before its first reset().
+VECTOR_STEP_BEFORE_RESET = "step() before reset(): call reset() first"
+
+
+def step_error(env, closed: bool, message: str = STEP_BEFORE_RESET) -> Exception:
+    """The error of a step() that is not allowed: after close() (closed), else before reset() (message)."""
+    return closed_error(env) if closed else ResetNeeded(message)
+
+
 def steps_per_second(dt: float) -> int | float:
     """1 / dt [1/s]: an int when dt divides a second (1000 at dt = 1 ms), else the float."""
     fps = 1.0 / dt
@@ -274,10 +285,7 @@ class TwoLinkTrackingEnv(gym.Env):
 
     def step(self, action):
         if self._needs_reset:
-            if self._closed:
-                raise closed_error(self)
-            raise ResetNeeded("step() before reset() or after the episode ended (terminated or truncated): "
-                              "call reset() first")
+            raise step_error(self, self._closed)
         a = np.asarray(action)
         if a.shape != (2,):
             raise ValueError(f"action shape {a.shape}: expected (2,) in [-1, 1]")

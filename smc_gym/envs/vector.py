@@ -8,7 +8,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from gymnasium import logger
-from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -22,7 +21,8 @@ from ..scenarios import DEFAULT_SCENARIO, Scenario
 from .episode import draw_episode, parse_reset_options, row_options
 from .render import render_arm
 from .two_link_tracking import (FAILURE_ERROR, closed_error, NON_FINITE_ACTION, NON_FINITE_STATE, OBS_DIM, OBS_PREVIEW,
-                                SPEED_LIMIT, check_action_dtype, check_preview, setup_task, spaces_of_one_env)
+                                SPEED_LIMIT, VECTOR_STEP_BEFORE_RESET, check_action_dtype, check_preview, setup_task,
+                                spaces_of_one_env, step_error)
 
 ADVANCED, BAD_ACTION, BAD_STATE, SPEED, SKIPPED = 0, 1, 2, 3, 4  #: row status codes of a step
 FAILURE_NAMES = {BAD_ACTION: NON_FINITE_ACTION, BAD_STATE: NON_FINITE_STATE, SPEED: SPEED_LIMIT}
@@ -269,9 +269,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
 
     @property
     def np_random_seed(self):
-        if self._np_random_seed is None:
-            return tuple(int(r.bit_generator.seed_seq.entropy) for r in self._rngs)
-        return self._np_random_seed
+        return recorded_seed(self._np_random_seed, self._rngs)
 
     # --- Gymnasium VectorEnv API -----------------------------------------------------------------
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
@@ -279,14 +277,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
             raise closed_error(self)
         N = self.num_envs
         if seed is not None:
-            if isinstance(seed, (int, np.integer)):
-                seeds, self._np_random_seed = [int(seed) + i for i in range(N)], int(seed)
-            else:
-                seeds = [int(s) for s in seed]
-                self._np_random_seed = tuple(seeds)
-            if len(seeds) != N:
-                raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={N}")
-            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+            self._rngs, self._np_random_seed = row_generators(seed, N)
         opts = parse_reset_options(options, self.scenario, N)
         if "delay_steps" in opts:
             self._fit_delay_buffer(int(opts["delay_steps"].max()))
@@ -296,9 +287,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
 
     def step(self, actions):
         if self._needs_reset:
-            if self.closed:
-                raise closed_error(self)
-            raise ResetNeeded("step() before reset(): call reset() first")
+            raise step_error(self, self.closed, VECTOR_STEP_BEFORE_RESET)
         N = self.num_envs
         a = np.asarray(actions)
         if a.shape != (N, 2):
@@ -555,6 +544,26 @@ def _time_limit(value) -> int:
     except ValueError:
         raise ValueError(f"max_episode_steps={value!r}: must be an integer >= 1, or None or -1 "
                          "(no time limit: the scenario's horizon ends the episode)") from None
+
+
+def row_generators(seed, n: int) -> tuple[list[np.random.Generator], int | tuple[int, ...]]:
+    """The n row generators of a vector env's reset(seed=...) and the np_random_seed it records: an int s
+    seeds the rows s, s + 1, ..., s + n - 1 (recorded as s); a sequence of n ints seeds one row each."""
+    if isinstance(seed, (int, np.integer)):
+        seeds, recorded = [int(seed) + i for i in range(n)], int(seed)
+    else:
+        seeds = [int(s) for s in seed]
+        recorded = tuple(seeds)
+    if len(seeds) != n:
+        raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={n}")
+    return [seeding.np_random(s)[0] for s in seeds], recorded
+
+
+def recorded_seed(recorded, rngs) -> int | tuple[int, ...]:
+    """A vector env's np_random_seed: the seed of its last seeded reset, else each row generator's entropy."""
+    if recorded is None:
+        return tuple(int(r.bit_generator.seed_seq.entropy) for r in rngs)
+    return recorded
 
 
 def _count(value, name: str, lowest: int) -> int:
