@@ -34,7 +34,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import logger, spaces
 from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .. import ARM_ENV_ID
@@ -43,7 +43,7 @@ from ..arms.kernel import ADVANCED, BAD_ACTION, BAD_STATE, SPEED
 from ..arms.arm import ARMS, SerialArm
 from .two_link_tracking import (NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, VECTOR_STEP_BEFORE_RESET, check_action_dtype,
                                 closed_error, step_error)
-from .vector import _count, _time_limit, recorded_seed, row_generators
+from .vector import RowSeededVectorEnv, _count, _time_limit, mask_reset_rows
 
 #: [N m] the torque limit of a joint whose URDF gives none (effort 0: two-link, puma560): the two-link
 #: scenarios' tau_max
@@ -463,7 +463,7 @@ class ArmTrackingEnv(gym.Env):
         self._closed = self._needs_reset = True
 
 
-class ArmTrackingVectorEnv(VectorEnv):
+class ArmTrackingVectorEnv(RowSeededVectorEnv):
     """N independent copies of :class:`ArmTrackingEnv` stepped by one compiled call.
 
     ``gym.make_vec("ArmTracking-v0", num_envs=N, vectorization_mode="vector_entry_point", arm=..., ...)``;
@@ -504,16 +504,9 @@ class ArmTrackingVectorEnv(VectorEnv):
         """(N,) the plant scale s of each row's episode."""
         return self._rows.plant_scale.copy()
 
-    @property
-    def np_random_seed(self):
-        return recorded_seed(self._np_random_seed, self._rngs)
-
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
-        if self.closed:
-            raise closed_error(self)
+        self._begin_reset(seed)
         N = self.num_envs
-        if seed is not None:
-            self._rngs, self._np_random_seed = row_generators(seed, N)
         opts = parse_options(options, self.task, N, vector=True)
         if "delay_steps" in opts:
             self._rows.fit_delay(int(opts["delay_steps"].max()))
@@ -555,18 +548,7 @@ class ArmTrackingVectorEnv(VectorEnv):
     def _reset_infos(self, rows: np.ndarray, infos: dict) -> dict:
         """``infos`` with the reset infos of ``rows`` put in, as SyncVectorEnv does (the step keys masked
         False and zeroed on ``rows``)."""
-        stepped = ~rows
-        if infos and not stepped.any():
-            infos = {}
-        for key in list(infos):
-            value = infos[key]
-            if key == "failure":
-                value = value.copy()
-                value[rows] = None
-            else:
-                value = np.array(value)
-                value[rows] = 0
-            infos[key], infos["_" + key] = value, stepped.copy()
+        infos = mask_reset_rows(rows, infos)
         for i in np.flatnonzero(rows):
             infos = self._add_info(infos, self._rows.reset_info(i), i)
         return infos

@@ -165,7 +165,29 @@ def _step_rows(C, F, inv_v, x, a, tau_in, tau_max, d, h, n_sub, rk4, speed_limit
         truncated[i] = trunc or (st != SKIPPED and k[i] + 1 >= limit)
 
 
-class TwoLinkTrackingVectorEnv(VectorEnv):
+class RowSeededVectorEnv(VectorEnv):
+    """The seeding both vector envs share: one generator a row in ``_rngs``, reset(seed=...) as
+    row_generators reads it, np_random_seed as Gymnasium's vector envs report it."""
+
+    _rngs: list
+    _np_random_seed: Any = None
+
+    @property
+    def np_random_seed(self):
+        """The seed of the last seeded reset, else each row generator's entropy."""
+        if self._np_random_seed is None:
+            return tuple(int(r.bit_generator.seed_seq.entropy) for r in self._rngs)
+        return self._np_random_seed
+
+    def _begin_reset(self, seed) -> None:
+        """The start of reset(): refuse a closed env; on a seed, new row generators."""
+        if self.closed:
+            raise closed_error(self)
+        if seed is not None:
+            self._rngs, self._np_random_seed = row_generators(seed, self.num_envs)
+
+
+class TwoLinkTrackingVectorEnv(RowSeededVectorEnv):
     """N independent copies of :class:`~smc_gym.envs.TwoLinkTrackingEnv`, stepped as one batch.
 
     ``gym.make_vec("TwoLinkTracking-v0", num_envs=N, vectorization_mode="vector_entry_point",
@@ -267,17 +289,10 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         """(N, 5) plant parameters p1..p5 of each row's current episode."""
         return self._P.copy()
 
-    @property
-    def np_random_seed(self):
-        return recorded_seed(self._np_random_seed, self._rngs)
-
     # --- Gymnasium VectorEnv API -----------------------------------------------------------------
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
-        if self.closed:
-            raise closed_error(self)
+        self._begin_reset(seed)
         N = self.num_envs
-        if seed is not None:
-            self._rngs, self._np_random_seed = row_generators(seed, N)
         opts = parse_reset_options(options, self.scenario, N)
         if "delay_steps" in opts:
             self._fit_delay_buffer(int(opts["delay_steps"].max()))
@@ -470,18 +485,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
     def _reset_infos(self, rows: np.ndarray, infos: dict) -> dict:
         """``infos`` (a step's, or empty) with the reset infos of ``rows`` put in, as SyncVectorEnv
         does: the step keys masked False (and zeroed) on ``rows``, the reset keys added."""
-        stepped = ~rows
-        if infos and not stepped.any():
-            infos = {}
-        for key in list(infos):
-            value = infos[key]
-            if key == "failure":
-                value = value.copy()
-                value[rows] = None
-            else:
-                value = np.array(value)
-                value[rows] = 0
-            infos[key], infos["_" + key] = value, stepped.copy()
+        infos = mask_reset_rows(rows, infos)
         for i in np.flatnonzero(rows):
             infos = self._add_info(infos, self._row_reset_info(i), i)
         return infos
@@ -546,6 +550,24 @@ def _time_limit(value) -> int:
                          "(no time limit: the scenario's horizon ends the episode)") from None
 
 
+def mask_reset_rows(rows: np.ndarray, infos: dict) -> dict:
+    """A step's ``infos`` with its keys masked False (``failure`` None, the others zeroed) on the (N,) bool
+    ``rows`` that reset, as SyncVectorEnv does; {} when every row reset. Changes ``infos`` in place."""
+    stepped = ~rows
+    if infos and not stepped.any():
+        infos = {}
+    for key in list(infos):
+        value = infos[key]
+        if key == "failure":
+            value = value.copy()
+            value[rows] = None
+        else:
+            value = np.array(value)
+            value[rows] = 0
+        infos[key], infos["_" + key] = value, stepped.copy()
+    return infos
+
+
 def row_generators(seed, n: int) -> tuple[list[np.random.Generator], int | tuple[int, ...]]:
     """The n row generators of a vector env's reset(seed=...) and the np_random_seed it records: an int s
     seeds the rows s, s + 1, ..., s + n - 1 (recorded as s); a sequence of n ints seeds one row each."""
@@ -557,13 +579,6 @@ def row_generators(seed, n: int) -> tuple[list[np.random.Generator], int | tuple
     if len(seeds) != n:
         raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={n}")
     return [seeding.np_random(s)[0] for s in seeds], recorded
-
-
-def recorded_seed(recorded, rngs) -> int | tuple[int, ...]:
-    """A vector env's np_random_seed: the seed of its last seeded reset, else each row generator's entropy."""
-    if recorded is None:
-        return tuple(int(r.bit_generator.seed_seq.entropy) for r in rngs)
-    return recorded
 
 
 def _count(value, name: str, lowest: int) -> int:
