@@ -182,6 +182,18 @@ def config_names(kind: str) -> list[str]:
 # The value gate: annotations and field metadata
 
 
+def plain(value: Any) -> Any:
+    """A config value as YAML and JSON write it: mappings as dicts, tuples and lists as lists, numpy
+    scalars and arrays as Python numbers and lists (recursively)."""
+    if isinstance(value, Mapping):
+        return {k: plain(x) for k, x in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(x) for x in value]
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
 def bounded(lo: float | None = None, hi: float | None = None, unit: str = "", *, lo_open: bool = False,
             hi_open: bool = False, allow_inf: bool = False, note: str = "") -> dict[str, Any]:
     """Field metadata stating a range: ``lo <= value <= hi`` (``<`` where open; None: unbounded), in ``unit``;

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config_io import CONFIG_DIR, ConfigError, bounded, from_mapping, load_yaml
+from .config_io import CONFIG_DIR, ConfigError, bounded, from_mapping, load_yaml, plain
 from .references import REFERENCE_KINDS, ReferenceConfig, make_reference
 from .scenarios import Distribution, Scenario, load_scenario
 
@@ -159,9 +159,9 @@ class Protocol:
         base = self.base
         return base.with_overrides(
             name=episode.name, description=f"protocol {episode.split} episode: {episode.reference.kind} reference "
-            f"seed {episode.seed}, start {episode.start}", reference=_plain(dataclasses.asdict(episode.reference)),
+            f"seed {episode.seed}, start {episode.start}", reference=plain(dataclasses.asdict(episode.reference)),
             q0=list(episode.q0), dq0=list(episode.dq0), arm=list(episode.p),
-            nominal_arm=_plain(base.nominal_arm if base.nominal_arm is not None else base.arm))
+            nominal_arm=plain(base.nominal_arm if base.nominal_arm is not None else base.arm))
 
     def batches(self, episodes: list[ProtocolEpisode]) -> list[tuple[Scenario, dict]]:
         """The episodes grouped by reference (the vector env takes one per batch), in first-seen order:
@@ -175,8 +175,8 @@ class Protocol:
             first = eps[0]
             sc = self.base.with_overrides(
                 name=f"{first.split}-{first.seed}", description=f"protocol {first.split}: {ref.kind} reference seed "
-                f"{first.seed}", reference=_plain(dataclasses.asdict(ref)),
-                nominal_arm=_plain(self.base.nominal_arm if self.base.nominal_arm is not None else self.base.arm))
+                f"{first.seed}", reference=plain(dataclasses.asdict(ref)),
+                nominal_arm=plain(self.base.nominal_arm if self.base.nominal_arm is not None else self.base.arm))
             options = {key: np.array([getattr(e, key) for e in eps]) for key in ("q0", "dq0", "p")}
             out.append((sc, options))
         return out
@@ -404,15 +404,6 @@ def _splits(data, where: str) -> dict[str, Split]:
         raise ConfigError(f"{where}: splits.test: {splits['test'].references} references x {splits['test'].starts} "
                           "starts: the test split needs at least 24 episodes")
     return splits
-
-
-def _plain(v):
-    """Tuples as lists (for scenario overrides)."""
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
 
 
 __all__ = ["SPLITS", "Protocol", "ProtocolEpisode", "Split", "StartConfig", "config_leaks", "load_protocol"]

@@ -20,7 +20,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .config_io import ConfigError, bounded, check_bounds, field_range, from_mapping, load_yaml, resolve_config
+from .config_io import (ConfigError, bounded, check_bounds, field_range, from_mapping, load_yaml, plain,
+                        resolve_config)
 from .disturbances import DisturbanceConfig, NoiseConfig
 from .dynamics import INTEGRATORS, PRESETS, ArmParams, TwoLinkArm
 from .references import ReferenceConfig
@@ -116,7 +117,7 @@ class Distribution:
 
     def check(self, where: str, lo: float, hi: float) -> None:
         """ConfigError unless this is a valid distribution with lo <= low <= high <= hi."""
-        show = f"{where}={_plain(dataclasses.asdict(self))}"
+        show = f"{where}={plain(dataclasses.asdict(self))}"
         if self.dist not in DISTRIBUTIONS:
             raise ConfigError(f"{where}.dist={self.dist!r}: allowed: {', '.join(DISTRIBUTIONS)}")
         values = [self.low, self.high] + [v for v in (self.mean, self.std) if v is not None]
@@ -287,7 +288,7 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (YAML/JSON-able); ``Scenario.from_dict(s.to_dict()) == s``."""
-        return _plain(dataclasses.asdict(self))
+        return plain(dataclasses.asdict(self))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "") -> Scenario:
@@ -301,7 +302,7 @@ class Scenario:
         for key, value in overrides.items():
             if key in ("reference", "disturbance") and isinstance(value, str):
                 value = {"kind": value}
-            data[key] = _merge(data.get(key), _plain(value))
+            data[key] = _merge(data.get(key), plain(value))
         return from_mapping(Scenario, data, f"scenario {self.name!r} override")
 
 
@@ -368,16 +369,6 @@ def _params(spec: str | tuple[float, ...]) -> ArmParams:
 
 def _show(v: Any) -> str:
     return repr(list(v)) if isinstance(v, tuple) else repr(v)
-
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if hasattr(v, "tolist"):
-        return v.tolist()
-    return v
 
 
 def load_scenario(name_or_path: str | os.PathLike | Scenario = DEFAULT_SCENARIO, **overrides: Any) -> Scenario:

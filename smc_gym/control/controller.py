@@ -48,7 +48,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from smc_gym.config_io import ConfigError, bounded, check_bounds, from_mapping
+from smc_gym.config_io import ConfigError, bounded, check_bounds, from_mapping, plain
 from smc_gym.dynamics import TwoLinkArm
 
 from ._util import Gain, gain_array
@@ -118,9 +118,9 @@ class ControllerConfig:
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for sec in ("surface", "reaching"):
             part = getattr(self, sec)
-            out[sec] = {"kind": part.kind, **_plain(dataclasses.asdict(part))}
-        out["adaptive"] = _plain(dataclasses.asdict(self.adaptive))
-        out["boundary_layer"] = _plain(self.boundary_layer)
+            out[sec] = {"kind": part.kind, **plain(dataclasses.asdict(part))}
+        out["adaptive"] = plain(dataclasses.asdict(self.adaptive))
+        out["boundary_layer"] = plain(self.boundary_layer)
         return out
 
     @classmethod
@@ -146,7 +146,7 @@ class ControllerConfig:
             return self
         data = self.to_dict()
         for key, value in overrides.items():
-            value = _plain(value)
+            value = plain(value)
             if "." in key:
                 sec, sub = key.split(".", 1)
                 key, value = sec, {sub: value}
@@ -212,19 +212,6 @@ def _from_dict(data: Mapping[str, Any]) -> ControllerConfig:
             raise ConfigError(f"adaptive: expected a mapping, got {raw!r}")
         parts["adaptive"] = from_mapping(AdaptiveLaw, raw, "adaptive")
     return from_mapping(ControllerConfig, {**data, **parts})
-
-
-def _plain(v: Any) -> Any:
-    """numpy scalars/arrays and tuples -> Python floats and lists (YAML-able)."""
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, Mapping):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
 
 
 class SlidingModeController:

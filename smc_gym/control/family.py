@@ -25,7 +25,7 @@ import typing
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from smc_gym.config_io import ConfigError, from_mapping
+from smc_gym.config_io import ConfigError, from_mapping, plain
 
 # the loader of any family's YAML lives in smc_gym.control.registry; re-exported here for the old paths
 # (pyproject's entry points "smc_gym.control.family:proposed" etc., smc_gym.tuning's imports)
@@ -38,16 +38,6 @@ __all__ = [
     "FAMILIES", "ControllerFactory", "FamilyConfig", "family_of", "make_controller_policy", "policy_type_of",
     "split_row_overrides",
 ]
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, tuple):
-        return [_plain(x) for x in v]
-    if hasattr(v, "tolist"):
-        return v.tolist()
-    if isinstance(v, Mapping):
-        return {k: _plain(x) for k, x in v.items()}
-    return v
-
 
 class FamilyConfig:
     """Mixin for a family's frozen-dataclass config: fields are top-level gains and options, and
@@ -69,8 +59,8 @@ class FamilyConfig:
             value = getattr(self, f.name)
             if dataclasses.is_dataclass(value):
                 kind = getattr(value, "kind", None)
-                value = {**({"kind": kind} if kind else {}), **_plain(dataclasses.asdict(value))}
-            out[f.name] = _plain(value)
+                value = {**({"kind": kind} if kind else {}), **plain(dataclasses.asdict(value))}
+            out[f.name] = plain(value)
         return out
 
     @classmethod
@@ -111,7 +101,7 @@ class FamilyConfig:
         sections = self._sections()
         own = [f.name for f in dataclasses.fields(self)]
         for key, value in overrides.items():
-            value = _plain(value)
+            value = plain(value)
             if "." in key:
                 key, sub = key.split(".", 1)
                 value = {sub: value}

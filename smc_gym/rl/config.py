@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 from collections.abc import Mapping
 
-from ..config_io import ConfigError, bounded, check_bounds, from_mapping, load_yaml, resolve_config
+from ..config_io import ConfigError, bounded, check_bounds, from_mapping, load_yaml, plain, resolve_config
 from .algorithms import ALGORITHMS, ALGOS, PPOParams, SACParams, TD3Params, algo_spec
 from .algorithms import require as _require
 
@@ -142,7 +142,7 @@ class AgentConfig:
         return self.eval_scenarios or (self.scenario,)
 
     def to_dict(self) -> dict:
-        return _plain(dataclasses.asdict(self))
+        return plain(dataclasses.asdict(self))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "") -> AgentConfig:
@@ -171,14 +171,6 @@ class AgentConfig:
             data.pop("hyperparams")
         data.update(changes)
         return AgentConfig.from_dict(data)
-
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
 
 
 def load_agent_config(name_or_path: str | os.PathLike) -> AgentConfig:
