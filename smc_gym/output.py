@@ -65,7 +65,6 @@ import signal
 import stat
 import sys
 import tempfile
-import threading
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path, PurePosixPath
 
@@ -286,16 +285,14 @@ def _signals_deferred(signums=(signal.SIGINT, signal.SIGTERM, signal.SIGHUP)) ->
     earlier handler runs: KeyboardInterrupt, Terminated, or the default action), so Ctrl-C or a
     ``timeout`` never stops a commit between its steps; SIGKILL still can, which recovery covers.
     Outside the main thread signals cannot be handled there anyway: a no-op."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+    from .parallel import signal_handlers
+
     pending: list[int] = []
-    old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in signums}
+    old = None
     try:
-        yield
+        with signal_handlers(signums, lambda signum, frame: pending.append(signum)) as old:
+            yield
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
         if pending:
             first, handler = pending[0], old[pending[0]]
             if callable(handler):

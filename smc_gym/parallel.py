@@ -105,6 +105,24 @@ _terminated: int | None = None
 
 
 @contextlib.contextmanager
+def signal_handlers(signums: Sequence[int], handler) -> Iterator[dict | None]:
+    """Inside the block, ``handler`` handles ``signums``; after it, the earlier handlers again. Yields
+    the earlier handlers by signal number; outside the main thread (where signals cannot be handled)
+    a no-op that yields None."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    old = {s: signal.signal(s, handler) for s in signums}
+    try:
+        yield old
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+@contextlib.contextmanager
 def terminate_as_interrupt(signums: Sequence[int] = (signal.SIGTERM, signal.SIGHUP)) -> Iterator[None]:
     """Inside the block, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread (as SIGINT
     raises KeyboardInterrupt), so ``finally`` blocks run: workers stop, staging is removed. Further
@@ -113,12 +131,7 @@ def terminate_as_interrupt(signums: Sequence[int] = (signal.SIGTERM, signal.SIGH
     Python runs a signal handler at the next bytecode of the main thread, which may be inside a
     finalizer (``__del__``, a gc callback): an exception raised there is printed and dropped. So the
     signal is also recorded, and the fan-out's wait loops re-raise it (:func:`raise_if_terminated`)."""
-    import threading
-
     global _terminated
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
 
     def handler(signum, frame):
         global _terminated
@@ -127,13 +140,13 @@ def terminate_as_interrupt(signums: Sequence[int] = (signal.SIGTERM, signal.SIGH
         _terminated = signum
         raise Terminated(signum)
 
-    old = {s: signal.signal(s, handler) for s in signums}
+    old = None
     try:
-        yield
+        with signal_handlers(signums, handler) as old:
+            yield
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        _terminated = None
+        if old is not None:
+            _terminated = None
 
 
 def raise_if_terminated() -> None:
