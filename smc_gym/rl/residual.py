@@ -22,11 +22,10 @@ step plays in real time). The deployed agent (:class:`smc_gym.policies.agents.Ag
 your own SB3 or rl-zoo3 script: this wrapper with the shipped ``ppo``'s settings as defaults, a base
 given by name, and the reward clipped from below.
 
+a_base, a_rl and beta as in the symbol table of :mod:`smc_gym.policies.observation`, and
+
 | symbol  | meaning                                                   |
 |---------|-----------------------------------------------------------|
-| a_base  | base policy action, normalized torque, (2,) float32       |
-| a_rl    | RL action in [-1, 1]^2                                    |
-| beta    | residual scale (fraction of tau_max)                      |
 | v_hat   | base state (SMC adaptive estimates), (1, 3, 2)            |
 """
 from __future__ import annotations
