@@ -41,6 +41,7 @@ from .. import ARM_ENV_ID
 from ..arms import kernel as K
 from ..arms.kernel import ADVANCED, BAD_ACTION, BAD_STATE, SPEED
 from ..arms.arm import ARMS, SerialArm
+from .episode import check_option_keys
 from .two_link_tracking import (NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, VECTOR_STEP_BEFORE_RESET, check_action_dtype,
                                 closed_error, step_error)
 from .vector import RowSeededVectorEnv, _count, _time_limit, mask_reset_rows
@@ -215,9 +216,7 @@ def parse_options(options: dict | None, task: ArmTask, N: int, vector: bool) -> 
     the range."""
     if not options:
         return {}
-    unknown = set(options) - set(RESET_OPTIONS)
-    if unknown:
-        raise ValueError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(RESET_OPTIONS)}")
+    check_option_keys(options, RESET_OPTIONS, ValueError)
     n, out = task.n, {}
     for name, value in options.items():
         try:

@@ -106,6 +106,13 @@ def _scalar_option(name: str, arr: np.ndarray, scenario: Scenario, n: int | None
     return arr.astype(np.int64) if integer else arr
 
 
+def check_option_keys(options: dict, allowed: tuple[str, ...], error: type[ValueError] = ConfigError) -> None:
+    """Refuse a reset option not in ``allowed``: one line naming the first unknown key and the allowed ones."""
+    unknown = set(options) - set(allowed)
+    if unknown:
+        raise error(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(allowed)}")
+
+
 def parse_reset_options(options: dict | None, scenario: Scenario, n: int | None) -> dict[str, np.ndarray]:
     """Checked reset options (module docstring) as arrays: the single env's shapes for ``n`` None, with a
     leading axis of n rows for the vector env (a value of the single env's shape is repeated for every
@@ -113,9 +120,7 @@ def parse_reset_options(options: dict | None, scenario: Scenario, n: int | None)
     range; bools, strings and complex numbers are refused (see OPTION_KINDS)."""
     if not options:
         return {}
-    unknown = set(options) - set(RESET_OPTIONS)
-    if unknown:
-        raise ConfigError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(RESET_OPTIONS)}")
+    check_option_keys(options, RESET_OPTIONS)
     out = {}
     for name, value in options.items():
         arr = _numbers(name, value)
