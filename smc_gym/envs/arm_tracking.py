@@ -33,17 +33,18 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import logger, spaces
-from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .. import ARM_ENV_ID
 from ..arms import kernel as K
 from ..arms.kernel import ADVANCED, BAD_ACTION, BAD_STATE, SPEED
 from ..arms.arm import ARMS, SerialArm
-from .two_link_tracking import NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, check_action_dtype, closed_error
-from .vector import _count, _time_limit
+from .episode import check_option_keys
+from .two_link_tracking import (NON_FINITE_ACTION, NON_FINITE_STATE, SPEED_LIMIT, VECTOR_STEP_BEFORE_RESET, check_action_dtype,
+                                closed_error, step_error)
+from .vector import RowSeededVectorEnv, _count, _time_limit, mask_reset_rows
 
 #: [N m] the torque limit of a joint whose URDF gives none (effort 0: two-link, puma560): the two-link
 #: scenarios' tau_max
@@ -215,9 +216,7 @@ def parse_options(options: dict | None, task: ArmTask, N: int, vector: bool) -> 
     the range."""
     if not options:
         return {}
-    unknown = set(options) - set(RESET_OPTIONS)
-    if unknown:
-        raise ValueError(f"reset options: unknown key {sorted(unknown)[0]!r}; allowed: {', '.join(RESET_OPTIONS)}")
+    check_option_keys(options, RESET_OPTIONS, ValueError)
     n, out = task.n, {}
     for name, value in options.items():
         try:
@@ -441,10 +440,7 @@ class ArmTrackingEnv(gym.Env):
 
     def step(self, action):
         if self._needs_reset:
-            if self._closed:
-                raise closed_error(self)
-            raise ResetNeeded("step() before reset() or after the episode ended (terminated or truncated): "
-                              "call reset() first")
+            raise step_error(self, self._closed)
         n = self.dof
         a = np.asarray(action)
         if a.shape != (n,):
@@ -466,7 +462,7 @@ class ArmTrackingEnv(gym.Env):
         self._closed = self._needs_reset = True
 
 
-class ArmTrackingVectorEnv(VectorEnv):
+class ArmTrackingVectorEnv(RowSeededVectorEnv):
     """N independent copies of :class:`ArmTrackingEnv` stepped by one compiled call.
 
     ``gym.make_vec("ArmTracking-v0", num_envs=N, vectorization_mode="vector_entry_point", arm=..., ...)``;
@@ -507,25 +503,9 @@ class ArmTrackingVectorEnv(VectorEnv):
         """(N,) the plant scale s of each row's episode."""
         return self._rows.plant_scale.copy()
 
-    @property
-    def np_random_seed(self):
-        if self._np_random_seed is None:
-            return tuple(int(r.bit_generator.seed_seq.entropy) for r in self._rngs)
-        return self._np_random_seed
-
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
-        if self.closed:
-            raise closed_error(self)
+        self._begin_reset(seed)
         N = self.num_envs
-        if seed is not None:
-            if isinstance(seed, (int, np.integer)):
-                seeds, self._np_random_seed = [int(seed) + i for i in range(N)], int(seed)
-            else:
-                seeds = [int(s) for s in seed]
-                self._np_random_seed = tuple(seeds)
-            if len(seeds) != N:
-                raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={N}")
-            self._rngs = [seeding.np_random(s)[0] for s in seeds]
         opts = parse_options(options, self.task, N, vector=True)
         if "delay_steps" in opts:
             self._rows.fit_delay(int(opts["delay_steps"].max()))
@@ -536,9 +516,7 @@ class ArmTrackingVectorEnv(VectorEnv):
 
     def step(self, actions):
         if self._needs_reset:
-            if self.closed:
-                raise closed_error(self)
-            raise ResetNeeded("step() before reset(): call reset() first")
+            raise step_error(self, self.closed, VECTOR_STEP_BEFORE_RESET)
         N, n = self.num_envs, self.dof
         a = np.asarray(actions)
         if a.shape != (N, n):
@@ -569,18 +547,7 @@ class ArmTrackingVectorEnv(VectorEnv):
     def _reset_infos(self, rows: np.ndarray, infos: dict) -> dict:
         """``infos`` with the reset infos of ``rows`` put in, as SyncVectorEnv does (the step keys masked
         False and zeroed on ``rows``)."""
-        stepped = ~rows
-        if infos and not stepped.any():
-            infos = {}
-        for key in list(infos):
-            value = infos[key]
-            if key == "failure":
-                value = value.copy()
-                value[rows] = None
-            else:
-                value = np.array(value)
-                value[rows] = 0
-            infos[key], infos["_" + key] = value, stepped.copy()
+        infos = mask_reset_rows(rows, infos)
         for i in np.flatnonzero(rows):
             infos = self._add_info(infos, self._rows.reset_info(i), i)
         return infos

@@ -8,7 +8,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from gymnasium import logger
-from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -22,7 +21,8 @@ from ..scenarios import DEFAULT_SCENARIO, Scenario
 from .episode import draw_episode, parse_reset_options, row_options
 from .render import render_arm
 from .two_link_tracking import (FAILURE_ERROR, closed_error, NON_FINITE_ACTION, NON_FINITE_STATE, OBS_DIM, OBS_PREVIEW,
-                                SPEED_LIMIT, check_action_dtype, check_preview, setup_task, spaces_of_one_env)
+                                SPEED_LIMIT, VECTOR_STEP_BEFORE_RESET, check_action_dtype, check_preview, setup_task,
+                                spaces_of_one_env, step_error)
 
 ADVANCED, BAD_ACTION, BAD_STATE, SPEED, SKIPPED = 0, 1, 2, 3, 4  #: row status codes of a step
 FAILURE_NAMES = {BAD_ACTION: NON_FINITE_ACTION, BAD_STATE: NON_FINITE_STATE, SPEED: SPEED_LIMIT}
@@ -165,7 +165,29 @@ def _step_rows(C, F, inv_v, x, a, tau_in, tau_max, d, h, n_sub, rk4, speed_limit
         truncated[i] = trunc or (st != SKIPPED and k[i] + 1 >= limit)
 
 
-class TwoLinkTrackingVectorEnv(VectorEnv):
+class RowSeededVectorEnv(VectorEnv):
+    """The seeding both vector envs share: one generator a row in ``_rngs``, reset(seed=...) as
+    row_generators reads it, np_random_seed as Gymnasium's vector envs report it."""
+
+    _rngs: list
+    _np_random_seed: Any = None
+
+    @property
+    def np_random_seed(self):
+        """The seed of the last seeded reset, else each row generator's entropy."""
+        if self._np_random_seed is None:
+            return tuple(int(r.bit_generator.seed_seq.entropy) for r in self._rngs)
+        return self._np_random_seed
+
+    def _begin_reset(self, seed) -> None:
+        """The start of reset(): refuse a closed env; on a seed, new row generators."""
+        if self.closed:
+            raise closed_error(self)
+        if seed is not None:
+            self._rngs, self._np_random_seed = row_generators(seed, self.num_envs)
+
+
+class TwoLinkTrackingVectorEnv(RowSeededVectorEnv):
     """N independent copies of :class:`~smc_gym.envs.TwoLinkTrackingEnv`, stepped as one batch.
 
     ``gym.make_vec("TwoLinkTracking-v0", num_envs=N, vectorization_mode="vector_entry_point",
@@ -267,26 +289,10 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
         """(N, 5) plant parameters p1..p5 of each row's current episode."""
         return self._P.copy()
 
-    @property
-    def np_random_seed(self):
-        if self._np_random_seed is None:
-            return tuple(int(r.bit_generator.seed_seq.entropy) for r in self._rngs)
-        return self._np_random_seed
-
     # --- Gymnasium VectorEnv API -----------------------------------------------------------------
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
-        if self.closed:
-            raise closed_error(self)
+        self._begin_reset(seed)
         N = self.num_envs
-        if seed is not None:
-            if isinstance(seed, (int, np.integer)):
-                seeds, self._np_random_seed = [int(seed) + i for i in range(N)], int(seed)
-            else:
-                seeds = [int(s) for s in seed]
-                self._np_random_seed = tuple(seeds)
-            if len(seeds) != N:
-                raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={N}")
-            self._rngs = [seeding.np_random(s)[0] for s in seeds]
         opts = parse_reset_options(options, self.scenario, N)
         if "delay_steps" in opts:
             self._fit_delay_buffer(int(opts["delay_steps"].max()))
@@ -296,9 +302,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
 
     def step(self, actions):
         if self._needs_reset:
-            if self.closed:
-                raise closed_error(self)
-            raise ResetNeeded("step() before reset(): call reset() first")
+            raise step_error(self, self.closed, VECTOR_STEP_BEFORE_RESET)
         N = self.num_envs
         a = np.asarray(actions)
         if a.shape != (N, 2):
@@ -481,18 +485,7 @@ class TwoLinkTrackingVectorEnv(VectorEnv):
     def _reset_infos(self, rows: np.ndarray, infos: dict) -> dict:
         """``infos`` (a step's, or empty) with the reset infos of ``rows`` put in, as SyncVectorEnv
         does: the step keys masked False (and zeroed) on ``rows``, the reset keys added."""
-        stepped = ~rows
-        if infos and not stepped.any():
-            infos = {}
-        for key in list(infos):
-            value = infos[key]
-            if key == "failure":
-                value = value.copy()
-                value[rows] = None
-            else:
-                value = np.array(value)
-                value[rows] = 0
-            infos[key], infos["_" + key] = value, stepped.copy()
+        infos = mask_reset_rows(rows, infos)
         for i in np.flatnonzero(rows):
             infos = self._add_info(infos, self._row_reset_info(i), i)
         return infos
@@ -555,6 +548,37 @@ def _time_limit(value) -> int:
     except ValueError:
         raise ValueError(f"max_episode_steps={value!r}: must be an integer >= 1, or None or -1 "
                          "(no time limit: the scenario's horizon ends the episode)") from None
+
+
+def mask_reset_rows(rows: np.ndarray, infos: dict) -> dict:
+    """A step's ``infos`` with its keys masked False (``failure`` None, the others zeroed) on the (N,) bool
+    ``rows`` that reset, as SyncVectorEnv does; {} when every row reset. Changes ``infos`` in place."""
+    stepped = ~rows
+    if infos and not stepped.any():
+        infos = {}
+    for key in list(infos):
+        value = infos[key]
+        if key == "failure":
+            value = value.copy()
+            value[rows] = None
+        else:
+            value = np.array(value)
+            value[rows] = 0
+        infos[key], infos["_" + key] = value, stepped.copy()
+    return infos
+
+
+def row_generators(seed, n: int) -> tuple[list[np.random.Generator], int | tuple[int, ...]]:
+    """The n row generators of a vector env's reset(seed=...) and the np_random_seed it records: an int s
+    seeds the rows s, s + 1, ..., s + n - 1 (recorded as s); a sequence of n ints seeds one row each."""
+    if isinstance(seed, (int, np.integer)):
+        seeds, recorded = [int(seed) + i for i in range(n)], int(seed)
+    else:
+        seeds = [int(s) for s in seed]
+        recorded = tuple(seeds)
+    if len(seeds) != n:
+        raise ValueError(f"reset(seed=...): got {len(seeds)} seeds for num_envs={n}")
+    return [seeding.np_random(s)[0] for s in seeds], recorded
 
 
 def _count(value, name: str, lowest: int) -> int:
