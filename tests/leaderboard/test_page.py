@@ -45,11 +45,12 @@ def _copy_outputs(dst: Path) -> Path:
     return dst
 
 
-def _results_policies() -> dict[str, set[str]]:
-    out: dict[str, set[str]] = defaultdict(set)
+def _results_policies() -> dict[tuple[str, str], set[str]]:
+    """(track, scenario) -> the policies of results.csv's rows there (track '' for the main run)."""
+    out: dict[tuple[str, str], set[str]] = defaultdict(set)
     with open(BOARD / "results.csv", newline="") as f:
         for r in csv.DictReader(f):
-            out[r["scenario"]].add(r["controller"])
+            out[r.get("track", ""), r["scenario"]].add(r["controller"])
     return out
 
 
@@ -85,11 +86,12 @@ def test_committed_page_is_current():
 
 
 def test_tables_match_results_and_summary():
-    """Every (scenario, policy) of results.csv is a row; the scores and ranks are leaderboard.md's."""
+    """Every (track, scenario, policy) of results.csv is a row; the main run's case1 scores and ranks are
+    leaderboard.md's."""
     data = lp.page_data(BOARD)
     pols = _results_policies()
-    assert {t["scenario"]: {e["policy"] for e in t["entries"]} for t in data["tables"]} == pols
-    case1 = next(t for t in data["tables"] if t["scenario"] == "case1")["entries"]
+    assert {(t["track"], t["scenario"]): {e["policy"] for e in t["entries"]} for t in data["tables"]} == pols
+    case1 = next(t for t in data["tables"] if t["scenario"] == "case1" and not t["track"])["entries"]  # the main run
     md = (BOARD / "leaderboard.md").read_text().split("## case1", 1)[1].split("\n## ", 1)[0]
     for e in case1:
         m = re.search(rf"^\| {e['rank']} \| {re.escape(e['policy'])} \| ([0-9.]+)", md, flags=re.M)
@@ -117,7 +119,7 @@ def _future_folder(folder: Path) -> Path:
     at twice the error), over_peak_torque (proposed-tuned on the tight track)."""
     folder.mkdir()
     with open(BOARD / "results.csv", newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["scenario"] in ("case1", "case2")]
+        rows = [r for r in csv.DictReader(f) if r["scenario"] in ("case1", "case2") and not r.get("track")]
     out = []
     for track in ("tight", "paper"):
         for split, k in (("train", 1.0), ("test", 2.0)):
@@ -245,9 +247,11 @@ def _table_problems(page, expected: dict | None) -> list[str]:
     """The tables hold the rows of results.csv; clicking a header reorders them (then back to rank order)."""
     problems = []
     tables = page.evaluate("""() => Array.from(document.querySelectorAll('table.board')).map(t => ({
-        scenario: t.dataset.scenario, policies: Array.from(t.tBodies[0].rows).map(r => r.dataset.policy)}))""")
-    if expected is not None:
-        got = {t["scenario"]: sorted(t["policies"]) for t in tables}
+        track: t.dataset.track || "", scenario: t.dataset.scenario,
+        policies: Array.from(t.tBodies[0].rows).map(r => r.dataset.policy)}))""")
+    if expected is not None:  # one table per (track, scenario)
+        got = {(t["track"], t["scenario"]): sorted(t["policies"]) for t in tables}
+        assert len(got) == len(tables), "two tables of one (track, scenario)"
         if got != {k: sorted(v) for k, v in expected.items()}:
             problems.append(f"table rows differ from results.csv: {sorted(got)} vs {sorted(expected)}")
     if tables:
