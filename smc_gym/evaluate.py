@@ -54,7 +54,8 @@ from pathlib import Path
 
 from .config_io import ConfigError
 from .leaderboard import budget, page, report, stats
-from .leaderboard.plan import DEFAULT_SEEDS, SWEEP_ERRORS, EvalError, Job, Plan, PlanRequest, build_plan
+from .leaderboard.plan import (DEFAULT_SEEDS, SWEEP_ERRORS, EvalError, Job, Plan, PlanRequest, build_plan,
+                                select_tracks, track_request)
 from .leaderboard.run import RunResult, run_all, run_batch
 from .leaderboard.summary import rank
 from .metrics import DEFAULT_SETTLE_THRESHOLD_DEG
@@ -65,8 +66,7 @@ from .paper.figures import FIGURE_CAPTIONS, captions
 from .parallel import add_backend_arguments, cli_main
 from .cli import Parser, add_jobs, add_out, add_quiet, add_seeds
 from .provenance import portable_command
-from .scenarios import scenario_names
-from .tracks import Track, load_tracks
+from .tracks import Track
 
 __all__ = [
     "OUTPUT_FILES",
@@ -120,43 +120,6 @@ def _split(text: str | None) -> tuple[str, ...] | None:
     if not items:
         raise EvalError("expected a comma-separated list of names, got an empty one")
     return items
-
-
-def _tracks(text: str | None) -> tuple[Track, ...]:
-    """The tracks --tracks asks for: every track (None), a YAML file's, the named ones, or none."""
-    if text is not None and text.strip() == "none":
-        return ()
-    if text is not None and Path(text.strip()).suffix in (".yaml", ".yml"):
-        return load_tracks(text.strip())
-    tracks = load_tracks()
-    if text is None:
-        return tracks
-    by_name = {t.name: t for t in tracks}
-    names = _split(text) or ()
-    for name in names:
-        if name not in by_name:
-            raise EvalError(f"--tracks: unknown track {name!r}; known: {', '.join(by_name)}, or a YAML path, or none")
-    if len(set(names)) != len(names):
-        raise EvalError("--tracks: a track is given twice")
-    return tuple(by_name[n] for n in names)
-
-
-def _track_request(req: PlanRequest, plan: Plan, track: Track) -> tuple[PlanRequest | None, set[str]]:
-    """(the request that runs ``track``'s scenarios of ``plan`` under its limit, or None when nothing needs
-    to run; the scenarios whose fixed controllers' main-run results are the track's as they are). Where the
-    limit is every one of those scenarios' own tau_max, a fixed controller runs exactly as in the main run, so
-    only the trained agents (whose action scale the track sets) run again."""
-    names = list(req.scenarios) if req.scenarios is not None else scenario_names()
-    mine = [(n, sc) for n, sc in zip(names, plan.scenarios, strict=True) if sc.name in track.scenarios]
-    if not mine:
-        return None, set()
-    same = all(tuple(sc.tau_max) == (track.tau_max, track.tau_max) for _, sc in mine)
-    controllers = [c for c in plan.controllers if not same or c in plan.train_seeds]
-    reuse = {sc.name for _, sc in mine} if same else set()
-    if not controllers:
-        return None, reuse
-    return dataclasses.replace(req, scenarios=tuple(n for n, _ in mine), controllers=tuple(controllers),
-                               tau_max=float(track.tau_max)), reuse
 
 
 def _request(args: argparse.Namespace) -> PlanRequest:
@@ -233,7 +196,7 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         args = _parser().parse_args(argv)
         out = _output_set(args)  # DIR checked before any work
-        tracks = _tracks(args.tracks)
+        tracks = select_tracks(args.tracks)
         n_jobs = args.jobs or min(2, os.cpu_count() or 1)
         plan = build_plan(_request(args), notice=lambda m: print(m, file=sys.stderr),
                           precheck=lambda jobs: budget.check(SimpleNamespace(jobs=jobs), n_jobs))  # before building
@@ -250,7 +213,7 @@ def _main(argv: Sequence[str] | None) -> int:
                 return _fail(f"a run failed: {type(exc).__name__}: {exc}")
             track_results, track_jobs = {}, 0
             for track in tracks:  # each track's scenarios again, every policy under its limit (smc_gym.tracks)
-                treq, reuse = _track_request(plan.request, plan, track)
+                treq, reuse = track_request(plan.request, plan, track)
                 track_results[track.name] = [r for r in results if r.scenario in reuse and r.controller not in
                                              plan.train_seeds]
                 if treq is None:

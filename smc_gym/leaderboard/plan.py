@@ -38,6 +38,7 @@ from ..config_io import ConfigError
 from ..envs import make_env
 from ..errors import UserError
 from ..scenarios import Scenario, load_scenario, scenario_names
+from ..tracks import Track, load_tracks
 
 __all__ = [
     "DEFAULT_SEEDS",
@@ -50,6 +51,8 @@ __all__ = [
     "build_plan",
     "policy_api",
     "seeds_for",
+    "select_tracks",
+    "track_request",
     "trained_seeds",
 ]
 
@@ -403,3 +406,42 @@ def build_plan(req: PlanRequest, notice: Callable[[str], Any] = print,
     return Plan(req, scenarios, runnable, skipped, jobs, seeds, hashlib.sha256(blob.encode()).hexdigest(),
                 {k: v for k, v in bounds.items() if v is not None}, {k: v for k, v in train_seeds.items() if v is not None},
                 all_seeds, settings)
+
+
+def select_tracks(text: str | None) -> tuple[Track, ...]:
+    """The tracks --tracks asks for: every track (None), a YAML file's, the named ones, or none."""
+    if text is not None and text.strip() == "none":
+        return ()
+    if text is not None and Path(text.strip()).suffix in (".yaml", ".yml"):
+        return load_tracks(text.strip())
+    tracks = load_tracks()
+    if text is None:
+        return tracks
+    by_name = {t.name: t for t in tracks}
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    if not names:
+        raise EvalError("expected a comma-separated list of names, got an empty one")
+    for name in names:
+        if name not in by_name:
+            raise EvalError(f"--tracks: unknown track {name!r}; known: {', '.join(by_name)}, or a YAML path, or none")
+    if len(set(names)) != len(names):
+        raise EvalError("--tracks: a track is given twice")
+    return tuple(by_name[n] for n in names)
+
+
+def track_request(req: PlanRequest, plan: Plan, track: Track) -> tuple[PlanRequest | None, set[str]]:
+    """(the request that runs ``track``'s scenarios of ``plan`` under its limit, or None when nothing needs
+    to run; the scenarios whose fixed controllers' main-run results are the track's as they are). Where the
+    limit is every one of those scenarios' own tau_max, a fixed controller runs exactly as in the main run, so
+    only the trained agents (whose action scale the track sets) run again."""
+    names = list(req.scenarios) if req.scenarios is not None else scenario_names()
+    mine = [(n, sc) for n, sc in zip(names, plan.scenarios, strict=True) if sc.name in track.scenarios]
+    if not mine:
+        return None, set()
+    same = all(tuple(sc.tau_max) == (track.tau_max, track.tau_max) for _, sc in mine)
+    controllers = [c for c in plan.controllers if not same or c in plan.train_seeds]
+    reuse = {sc.name for _, sc in mine} if same else set()
+    if not controllers:
+        return None, reuse
+    return dataclasses.replace(req, scenarios=tuple(n for n, _ in mine), controllers=tuple(controllers),
+                               tau_max=float(track.tau_max)), reuse
