@@ -228,3 +228,43 @@ def test_cli_passes_the_arguments_and_the_exit_status(monkeypatch, tmp_path):
     monkeypatch.setitem(cli.COMMANDS, "fake", ("smc_gym_test_cmd", "a fake command"))
     assert cli.main(["fake", "--a", "1", "b"]) == 3
     assert cli.main(["bench", "--help"]) == 0  # argparse's SystemExit(0) becomes the status
+
+
+def _module_level_imports(path: Path) -> set[str]:
+    """Top-level names of the modules ``path`` imports at module level (not inside a function: those are
+    lazy, for the optional extras), relative imports left out."""
+    import ast
+
+    names: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+            return
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(ast.parse(path.read_text(encoding="utf-8")))
+    return names
+
+
+def test_every_module_level_import_is_a_declared_dependency():
+    """What smc_gym imports when its modules load comes from the standard library, smc_gym itself or a
+    dependency pyproject.toml declares (not an extra): a fresh `pip install .` must run the evaluator."""
+    import tomllib
+
+    def norm(name: str) -> str:
+        return re.sub(r"[-_.]+", "-", name).lower()
+
+    declared = {norm(re.split(r"[<>=!~;\[ ]", d, maxsplit=1)[0])
+                for d in tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]}
+    dists = importlib.metadata.packages_distributions()
+    missing = []
+    for path in sorted((ROOT / "smc_gym").rglob("*.py")):
+        for top in _module_level_imports(path) - set(sys.stdlib_module_names) - {"smc_gym", "__future__"}:
+            if not {norm(d) for d in dists.get(top, [top])} & declared:
+                missing.append(f"{path.relative_to(ROOT)}: {top}")
+    assert not missing, missing
