@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 import pytest
 from hypothesis import settings
 
@@ -125,3 +126,19 @@ def tune_argv(scenario, out, *extra, controller="proposed", trials=4, batch=3, s
     """The argv of ``smc_gym.tune`` the tuner's tests share: no progress bar, no figures, ``extra`` last."""
     return ["--controller", controller, "--scenarios", str(scenario), "--trials", str(trials), "--seed", str(seed),
             "--out", str(out), "--batch", str(batch), "--jobs", str(jobs), "--no-progress", "--no-figures", *extra]
+
+
+def assert_infos_equal(a: dict, b: dict, where="info"):
+    """Two step infos are equal: the same keys, dtypes and shapes; floats to 1e-12, the rest exactly."""
+    assert set(a) == set(b), (where, sorted(set(a) ^ set(b)))
+    for key in a:
+        x, y = a[key], b[key]
+        if isinstance(x, dict):
+            assert_infos_equal(x, y, f"{where}[{key}]")
+            continue
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.dtype == y.dtype and x.shape == y.shape, (where, key, x.dtype, y.dtype, x.shape, y.shape)
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f"{where}[{key}]")
+        else:
+            assert x.tolist() == y.tolist(), (where, key, x, y)

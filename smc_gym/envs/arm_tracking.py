@@ -356,6 +356,17 @@ _MANUAL_ARGS = """
     dq0=0.0, error_weight=10.0, torque_weight=0.01)`` (the fields of :class:`ArmTask`)."""
 
 
+
+def _set_task(env, arm: str, render_mode: str | None, kwargs: dict) -> ArmTask:
+    """The attributes the single and the vector env share: the task, the arm, dof, dt, max_steps, tau_max."""
+    if render_mode is not None:
+        raise ValueError(f"render_mode={render_mode!r}: allowed: None (ArmTracking-v0 does not render)")
+    env.render_mode = None
+    env.task = task = ArmTask(arm=arm, **kwargs)
+    env.arm = env.nominal_arm = task.spec
+    env.dof, env.dt, env.max_steps, env.tau_max = task.n, task.dt, task.max_steps, task.tau_limit
+    return task
+
 class ArmTrackingEnv(gym.Env):
     r"""
     ## Description
@@ -416,12 +427,7 @@ class ArmTrackingEnv(gym.Env):
     metadata: ClassVar[dict] = {"render_modes": [], "render_fps": 1000}
 
     def __init__(self, arm: str = "panda", render_mode: str | None = None, **kwargs: Any):
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r}: allowed: None (ArmTracking-v0 does not render)")
-        self.render_mode = None
-        self.task = task = ArmTask(arm=arm, **kwargs)
-        self.arm = self.nominal_arm = task.spec
-        self.dof, self.dt, self.max_steps, self.tau_max = task.n, task.dt, task.max_steps, task.tau_limit
+        task = _set_task(self, arm, render_mode, kwargs)
         self.action_space, self.observation_space = task.spaces()
         self._rows = _Rows(task, 1, 2**62)
         self._skip = np.zeros(1, bool)
@@ -479,12 +485,7 @@ class ArmTrackingVectorEnv(RowSeededVectorEnv):
         self.num_envs = N = _count(num_envs, "num_envs", 1)
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.NEXT_STEP.value):
             raise ValueError(f"autoreset_mode={autoreset_mode!r}: only AutoresetMode.NEXT_STEP is implemented")
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r}: allowed: None (ArmTracking-v0 does not render)")
-        self.render_mode = None
-        self.task = task = ArmTask(arm=arm, **kwargs)
-        self.arm = self.nominal_arm = task.spec
-        self.dof, self.dt, self.max_steps, self.tau_max = task.n, task.dt, task.max_steps, task.tau_limit
+        task = _set_task(self, arm, render_mode, kwargs)
         self._limit = _time_limit(max_episode_steps)
         if self._limit < self.max_steps:
             logger.warn(f"max_episode_steps={self._limit} cuts episodes before the horizon ({self.max_steps} steps)")

@@ -16,6 +16,7 @@ import smc_gym
 from smc_gym.arms.arm import ARMS, closed_form_two_link
 from smc_gym.dynamics import PRESETS, _lumped, rk4_step
 from smc_gym.envs.arm_tracking import ARM_ENV_ID, joint_sine, obs_slices
+from conftest import assert_infos_equal
 
 ID = ARM_ENV_ID
 ARM_NAMES = list(ARMS)
@@ -184,21 +185,6 @@ def test_vector_rows_equal_single_envs_with_every_effect_and_row_options(arm):
                 np.testing.assert_array_equal(out[k][4][key][i], info[key])
 
 
-def _assert_infos_equal(a: dict, b: dict, where="info"):
-    assert set(a) == set(b), (where, sorted(set(a) ^ set(b)))
-    for key in a:
-        x, y = a[key], b[key]
-        if isinstance(x, dict):
-            _assert_infos_equal(x, y, f"{where}[{key}]")
-            continue
-        x, y = np.asarray(x), np.asarray(y)
-        assert x.dtype == y.dtype and x.shape == y.shape, (where, key, x.dtype, y.dtype, x.shape, y.shape)
-        if x.dtype.kind == "f":
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f"{where}[{key}]")
-        else:
-            assert x.tolist() == y.tolist(), (where, key, x, y)
-
-
 @pytest.mark.parametrize("arm", ARM_NAMES)
 def test_native_sync_and_async_vector_envs_agree_through_autoresets(arm):
     n_env = 3
@@ -210,7 +196,7 @@ def test_native_sync_and_async_vector_envs_agree_through_autoresets(arm):
         resets = [e.reset(seed=11) for e in envs]
         for obs, info in resets[1:]:
             np.testing.assert_array_equal(resets[0][0], obs)
-            _assert_infos_equal(resets[0][1], info, "reset info")
+            assert_infos_equal(resets[0][1], info, "reset info")
         rng = np.random.default_rng(0)
         n_auto = 0
         for step in range(20):
@@ -223,7 +209,7 @@ def test_native_sync_and_async_vector_envs_agree_through_autoresets(arm):
                 np.testing.assert_array_equal(out[0][1], o[1])
                 np.testing.assert_array_equal(out[0][2], o[2])
                 np.testing.assert_array_equal(out[0][3], o[3])
-                _assert_infos_equal(out[0][4], o[4], f"step {step}")
+                assert_infos_equal(out[0][4], o[4], f"step {step}")
             n_auto += int((~out[0][4].get("_tracking_error", np.zeros(n_env, bool))).sum())
         assert n_auto >= 4
     finally:

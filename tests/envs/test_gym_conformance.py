@@ -13,6 +13,7 @@ from gymnasium.utils.env_match import check_environments_match
 
 import smc_gym
 from smc_gym.scenarios import load_scenario
+from conftest import assert_infos_equal
 
 ID = smc_gym.ENV_ID
 INF_BOUNDS = ".*observation space m.* value is -?inf"  # the one warning: the observation is unbounded
@@ -158,21 +159,6 @@ def test_standard_vector_wrappers_on_the_native_vector_env():
         assert obs.shape == (3, 14) and np.isfinite(r).all()
 
 
-def _assert_infos_equal(a: dict, b: dict, where="info"):
-    assert set(a) == set(b), (where, sorted(set(a) ^ set(b)))
-    for key in a:
-        x, y = a[key], b[key]
-        if isinstance(x, dict):
-            _assert_infos_equal(x, y, f"{where}[{key}]")
-            continue
-        x, y = np.asarray(x), np.asarray(y)
-        assert x.dtype == y.dtype and x.shape == y.shape, (where, key, x.dtype, y.dtype, x.shape, y.shape)
-        if x.dtype.kind == "f":
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=f"{where}[{key}]")
-        else:
-            assert x.tolist() == y.tolist(), (where, key, x, y)
-
-
 @pytest.mark.parametrize("kw", [{"scenario": "case2"},
                                 {"scenario": "randomized", "max_episode_steps": 5}])
 def test_native_sync_and_async_vector_envs_agree_through_autoresets(kw):
@@ -184,7 +170,7 @@ def test_native_sync_and_async_vector_envs_agree_through_autoresets(kw):
         resets = [e.reset(seed=11) for e in envs]
         for obs, info in resets[1:]:
             np.testing.assert_allclose(resets[0][0], obs, rtol=0, atol=1e-12)
-            _assert_infos_equal(resets[0][1], info, "reset info")
+            assert_infos_equal(resets[0][1], info, "reset info")
         rng = np.random.default_rng(0)
         n_auto = 0
         for step in range(20):
@@ -196,7 +182,7 @@ def test_native_sync_and_async_vector_envs_agree_through_autoresets(kw):
                 np.testing.assert_allclose(out[0][1], o[1], rtol=0, atol=1e-9)
                 np.testing.assert_array_equal(out[0][2], o[2])
                 np.testing.assert_array_equal(out[0][3], o[3])
-                _assert_infos_equal(out[0][4], o[4], f"step {step}")
+                assert_infos_equal(out[0][4], o[4], f"step {step}")
             n_auto += int((~out[0][4].get("_tracking_error", np.zeros(n, bool))).sum())
         assert n_auto >= 4  # autoreset rows were compared
     finally:
