@@ -146,19 +146,18 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
         (staging / "figures").mkdir(exist_ok=True)
         figure_names = paper_figures.make_figures(results, plan.bounds, staging / "figures", plan.settle_threshold_deg, jobs)
         written += [Path("figures") / name for name in figure_names]
-    results_text = report.results_csv(plan, results)  # the main run's rows: the aggregate and the statistics' figures
-    extra_figures = stats.write_figures(results_text, staging / "figures") if figures else []
+    csv_text = report.results_csv(plan, results, track_results)  # the statistics read its main-run rows (track '')
+    extra_figures = stats.write_figures(csv_text, staging / "figures") if figures else []
     written += [Path("figures") / name for name, _caption in extra_figures]
     has_sweep = any(len(r.sweep_rows) for r in results)
     link = ["## Paper check", "", "The paper's Table 1 beside ours (under both readings of its unit) and a verdict on "
             "each claim of its simulation section: [paper_check.md](paper_check.md)."
             + (" Settling sweep data: settling_sweep.csv." if has_sweep else ""), ""]
-    csv_text = report.results_csv(plan, results, track_results)
     link = [*report.track_sections(report.read_results(csv_text), tracks), *link]
     files = {
         "results.csv": csv_text,
         "provenance.json": report.provenance_json(prov),
-        "leaderboard.md": report.leaderboard_md(plan, ranked, prov, [*report.aggregate_section(results_text), *link],
+        "leaderboard.md": report.leaderboard_md(plan, ranked, prov, [*report.aggregate_section(csv_text), *link],
                                                 [*captions(figure_names), *extra_figures], generator=PROG),
         "paper_check.md": paper_check_md(gather(plan, results, robustness), prov, generator=PROG),
     }
