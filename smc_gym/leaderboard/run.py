@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..closed_loop import closed_loop
+from ..parallel import blas_threads
 from .plan import Job, Plan
 
 __all__ = ["RunResult", "blas_threads", "merge_seeds", "run_all", "run_batch", "run_job"]
@@ -62,47 +63,6 @@ class RunResult:
         return np.flatnonzero(self.ic < 0)
 
 
-_BLAS_SYMBOLS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",
-                 "openblas_set_num_threads")
-
-
-def _openblas():
-    """(set, get) of the OpenBLAS numpy loaded (its threads), or None where it is another BLAS."""
-    import ctypes
-
-    try:
-        with open("/proc/self/maps", encoding="utf-8") as f:
-            paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln.lower() and ln.split()[-1].startswith("/")})
-    except OSError:  # pragma: no cover - not Linux
-        return None
-    for path in paths:
-        lib = ctypes.CDLL(path)
-        for name in _BLAS_SYMBOLS:
-            if hasattr(lib, name):
-                get = name.replace("set_num_threads", "get_num_threads")
-                return getattr(lib, name), getattr(lib, get) if hasattr(lib, get) else None
-    return None
-
-
-def blas_threads(n: int | None) -> int | None:
-    """Set OpenBLAS's threads to ``n`` (None: leave them); returns the number before, None without OpenBLAS.
-    A batch runs its matrix products (an agent's layers, n rows x width) on one thread: from 32 rows on
-    OpenBLAS would start its threads per product, and on shared cores their spinning took 40x the CPU time
-    of one thread (a 36-row ppo batch: 78 s instead of 2 s CPU). One thread also makes the float32 sums
-    the same on every machine (with threads they depend on how many; below 32 rows OpenBLAS used one anyway)."""
-    global _BLAS
-    if _BLAS is False:
-        _BLAS = _openblas()
-    if _BLAS is None:
-        return None
-    set_, get = _BLAS
-    before = int(get()) if get is not None else None
-    if n is not None:
-        set_(int(n))
-    return before
-
-
-_BLAS = False  #: not looked up yet; then (set, get) or None
 
 
 def run_batch(job: Job) -> RunResult:

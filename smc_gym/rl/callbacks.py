@@ -60,10 +60,12 @@ def run_split(policy_for: Callable[[Any], Any], batches: list[tuple[Any, dict]])
     the episodes of each one's mean RMSE over both joints, the mean return, ``episodes`` and ``failed`` (how
     many ended by a limit)."""
     from ..closed_loop import closed_loop
+    from ..parallel import single_thread
 
     rmse, aae, ret, failed = [], [], [], 0
     for venv, options in batches:
-        res = closed_loop(venv, policy_for(venv), seeds=range(venv.num_envs), options=options)
+        with single_thread():  # as the leaderboard runs a batch: the same sums, no BLAS threads spinning
+            res = closed_loop(venv, policy_for(venv), seeds=range(venv.num_envs), options=options)
         rmse.append(np.asarray(res.metrics["rmse_deg"], dtype=np.float64))
         aae.append(np.asarray(res.metrics["aae_deg"], dtype=np.float64))
         ret.append(np.asarray(res.episode_return, dtype=np.float64))
