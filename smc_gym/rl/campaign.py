@@ -3,7 +3,7 @@
 Usage::
 
     python -m smc_gym.rl.campaign [--campaign FILE] [--agents ppo,sac] [--seeds 0,1] [--max-pieces N]
-                                  [--dry-run] [--search-commands]
+                                  [--dry-run] [--install] [--search-commands]
 
 The campaign (default configs/campaign.yaml) declares the track, the training budget [control periods],
 the seeds, the search budget, the agents (configs/agents/<agent>.yaml, or config paths) and the staging
@@ -20,6 +20,9 @@ trained. Pieces run one at a time in seed-major order (seed 0 of every agent, th
 installed as soon as it finishes (:mod:`smc_gym.rl.seed_folder`: a kill leaves the old piece or the new
 one), so a session can run some pieces, commit them and leave the rest to the next. ``--max-pieces N``
 stops after N trained pieces; ``--dry-run`` prints every piece's state and command and trains nothing.
+``--install`` installs every finished agent from the staging folder as ``agents/<agent>/`` (the folder
+holding ``out``; the whole agent folder swapped in one step, ``default_seed.txt`` the seed with the best
+validation score) and deletes its staged folder; installed pieces count as done.
 ``--search-commands`` prints each agent's ``python -m smc_gym.tune_agent`` command at the campaign's one
 search budget (the same trials x control periods for every algorithm; the configs select on
 validation, so the search's objective is the validation mean RMSE) into ``<out>/search/<agent>/``.
@@ -40,7 +43,7 @@ from typing import Any
 from ..config_io import CONFIG_DIR, ConfigError, load_yaml, resolve_config
 from ..provenance import portable_command
 
-__all__ = ["Campaign", "Piece", "load_campaign", "main", "pieces", "run"]
+__all__ = ["Campaign", "Piece", "install", "install_dir", "load_campaign", "main", "pieces", "run"]
 
 KEYS = ("track", "budget", "seeds", "search", "agents", "out")
 SEARCH_KEYS = ("trials", "control_periods", "evaluations")
@@ -133,6 +136,20 @@ def _argv(agent: str, cfg, seed: int, out: Path, force: bool) -> list[str]:
     return argv + ["--seed", str(seed), "--out", out.as_posix(), "--no-progress"] + (["--force"] if force else [])
 
 
+def install_dir(campaign: Campaign) -> Path:
+    """Where ``--install`` puts a finished agent: the folder holding ``out`` (``agents/protocol`` ->
+    ``agents``, where make_policy and the leaderboard find agents)."""
+    return Path(campaign.out).parent
+
+
+def _recorded_hash(folder: Path) -> str | None:
+    """The config sha256 a seed folder's train_info.json records (None: no readable record)."""
+    try:
+        return json.loads((folder / "train_info.json").read_text(encoding="utf-8")).get("config_sha256")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def pieces(campaign: Campaign, agents: Sequence[str] | None = None, seeds: Sequence[int] | None = None) -> list[Piece]:
     """Every (agent, seed) of the campaign (or of ``agents`` x ``seeds``, which must belong to it), seed-major."""
     from .config import load_agent_config
@@ -156,19 +173,62 @@ def pieces(campaign: Campaign, agents: Sequence[str] | None = None, seeds: Seque
             cfg = configs[a].replace(seed=seed)
             folder = Path(campaign.out) / cfg.name / f"seed-{seed}"
             digest = cfg.config_hash()
+            installed = install_dir(campaign) / cfg.name / f"seed-{seed}"
             state = "missing"
-            info = folder / "train_info.json"
-            if info.is_file():
-                try:
-                    recorded = json.loads(info.read_text(encoding="utf-8")).get("config_sha256")
-                except (OSError, ValueError, AttributeError):
-                    recorded = None
-                state = "done" if recorded == digest else "stale"
-            elif folder.exists():
-                state = "stale"
+            if folder.exists():
+                state = "done" if _recorded_hash(folder) == digest else "stale"
+            elif installed.exists():  # installed by --install: done there, or stale (retrained into out)
+                if _recorded_hash(installed) == digest:
+                    folder, state = installed, "done"
+                else:
+                    state = "stale"
             argv = _argv(a, cfg, seed, Path(campaign.out) / cfg.name, force=state == "stale")
             out.append(Piece(cfg.name, seed, tuple(argv), folder, digest, state))
     return out
+
+
+def install(campaign: Campaign, agents: Sequence[str] | None = None) -> list[str]:
+    """Install every finished agent of the campaign (or of ``agents``) as ``install_dir/<agent>/``: its
+    seed folders (staged or already installed) and ``default_seed.txt`` = the seed with the best validation
+    score (train_info.json ``best_score``; ties: the lowest seed), the whole agent folder swapped in one
+    step (an :class:`~smc_gym.output.OutputSet` unit: a kill leaves the old agent folder or the new one);
+    then the staged folder is deleted. A ConfigError before anything changes when a piece is missing or
+    stale. Returns one line per agent."""
+    import shutil
+
+    from ..output import OutputSet
+    from .seed_folder import _read_tree
+
+    todo = pieces(campaign, agents)
+    by_agent: dict[str, list[Piece]] = {}
+    for piece in todo:
+        by_agent.setdefault(piece.agent, []).append(piece)
+    for name, ps in by_agent.items():
+        left = [f"{p.seed} ({p.state})" for p in ps if p.state != "done"]
+        if left:
+            raise ConfigError(f"--install: agent {name}: seeds {', '.join(left)} not trained; run "
+                              f"python -m smc_gym.rl.campaign --agents {name} first")
+    dest = install_dir(campaign)
+    lines = []
+    for name, ps in by_agent.items():
+        scores = {p.seed: json.loads((p.folder / "train_info.json").read_text(encoding="utf-8"))["best_score"]
+                  for p in ps}
+        default = min(scores, key=lambda k: (scores[k], k))
+        with OutputSet(dest, tool="campaign", targets=[f"{name}/"], units=[name], manifest=False) as o:
+            for p in ps:
+                for rel, data in _read_tree(p.folder).items():
+                    o.write_bytes(f"{name}/seed-{p.seed}/{rel}", data)
+            o.write_text(f"{name}/default_seed.txt", f"{default}\n")
+            o.commit()
+        staged = Path(campaign.out) / name
+        if staged.is_dir():
+            shutil.rmtree(staged)
+        lines.append(f"installed {name}: seeds {', '.join(str(p.seed) for p in ps)} -> {(dest / name).as_posix()} "
+                     f"(default seed {default}: best validation score {scores[default]:.4g})")
+    out = Path(campaign.out)
+    if out.is_dir() and not any(out.iterdir()):
+        out.rmdir()
+    return lines
 
 
 def search_commands(campaign: Campaign, agents: Sequence[str] | None = None) -> list[str]:
@@ -197,6 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", metavar="LIST", help="comma-separated seeds of the campaign (default: all)")
     p.add_argument("--max-pieces", type=int, metavar="N", help="stop after N trained pieces (default: all)")
     p.add_argument("--dry-run", action="store_true", help="print every piece's state and command; train nothing")
+    p.add_argument("--install", action="store_true",
+                   help="install every finished agent from the staging folder as agents/<agent>/ (default seed: "
+                        "the best validation score); train nothing")
     p.add_argument("--search-commands", action="store_true",
                    help="print each agent's hyperparameter search command at the campaign's search budget; train nothing")
     return p
@@ -216,6 +279,10 @@ def run(argv: Sequence[str] | None = None) -> list[Piece]:
     seeds = parse_seeds(args.seeds) if args.seeds is not None else None
     if args.search_commands:
         for line in search_commands(campaign, agents):
+            print(line, flush=True)
+        return []
+    if args.install:
+        for line in install(campaign, agents):
             print(line, flush=True)
         return []
     todo = pieces(campaign, agents, seeds)

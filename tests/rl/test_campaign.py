@@ -66,6 +66,9 @@ def test_a_tiny_campaign_trains_missing_pieces_skips_done_ones_and_retrains_stal
 
     assert main(["--campaign", str(path), "--max-pieces", "1"]) == 0
     out = _states(capsys.readouterr().out)
+    assert main(["--campaign", str(path), "--install"]) == 2  # seed 1 is missing: nothing installed
+    assert "agent sac: seeds 1 (missing) not trained" in capsys.readouterr().err
+    assert not (tmp_path / "sac").exists() and (tmp_path / "staging" / "sac" / "seed-0").is_dir()
     assert out[0].startswith("trained sac seed 0: python -m smc_gym.train --algo sac --config ")
     assert out[1].startswith("missing sac seed 1:")
     piece = tmp_path / "staging" / "sac" / "seed-0"
@@ -96,6 +99,25 @@ def test_a_tiny_campaign_trains_missing_pieces_skips_done_ones_and_retrains_stal
     monkeypatch.setattr(train_mod, "run", no_training)
     assert main(["--campaign", str(path)]) == 0
     assert [ln.split(":")[0] for ln in capsys.readouterr().out.splitlines()] == ["done sac seed 0", "done sac seed 1"]
+
+    # --install: the agent folder next to the staging folder, every seed byte for byte, the default seed
+    # the best validation score; the staged pieces are gone and the installed ones count as done
+    staged = {k: {p.name: p.read_bytes() for p in (tmp_path / "staging" / "sac" / f"seed-{k}").iterdir()} for k in (0, 1)}
+    scores = {k: json.loads(staged[k]["train_info.json"])["best_score"] for k in (0, 1)}
+    (tmp_path / "sac").mkdir()
+    (tmp_path / "sac" / "seed-7").mkdir()  # an earlier agent folder: replaced whole
+    assert main(["--campaign", str(path), "--install"]) == 0
+    line = capsys.readouterr().out.strip()
+    best = min(scores, key=lambda k: (scores[k], k))
+    assert line.startswith(f"installed sac: seeds 0, 1 -> sac (default seed {best}:")
+    assert sorted(p.name for p in (tmp_path / "sac").iterdir()) == ["default_seed.txt", "seed-0", "seed-1"]
+    assert (tmp_path / "sac" / "default_seed.txt").read_text() == f"{best}\n"
+    for k in (0, 1):
+        assert {p.name: p.read_bytes() for p in (tmp_path / "sac" / f"seed-{k}").iterdir()} == staged[k]
+    assert not (tmp_path / "staging").exists()
+    assert main(["--campaign", str(path)]) == 0
+    assert [ln.split(":")[0] for ln in capsys.readouterr().out.splitlines()] == ["done sac seed 0", "done sac seed 1"]
+    piece = tmp_path / "sac" / "seed-0"
 
     changed = {**TINY_SAC, "hyperparams": {**TINY_SAC["hyperparams"], "learning_rate": 1e-3}}
     path = _campaign(tmp_path, changed)
