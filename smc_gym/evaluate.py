@@ -64,7 +64,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .config_io import ConfigError
-from .leaderboard import budget, heldout, page, report, stats
+from .leaderboard import agents_card, budget, heldout, page, report, stats
 from .leaderboard.plan import (DEFAULT_SEEDS, SWEEP_ERRORS, EvalError, Job, Plan, PlanRequest, build_plan,
                                 select_tracks, track_request)
 from .leaderboard.run import RunResult, run_all, run_batch
@@ -185,7 +185,8 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
             "each claim of its simulation section: [paper_check.md](paper_check.md)."
             + (" Settling sweep data: settling_sweep.csv." if has_sweep else ""), ""]
     rows = report.read_results(csv_text)
-    link = [*report.track_sections(rows, tracks), *_arms_section(arms), *link]
+    link = [*report.track_sections(rows, tracks), *agents_card.agents_section(plan.agent_seeds), *_arms_section(arms),
+            *link]
     files = {
         "results.csv": csv_text,
         "provenance.json": report.provenance_json(prov),
