@@ -155,6 +155,7 @@ class TrackingEvalCallback(BaseCallback):
         self.next_eval = config.eval_freq
         self.rows: list[dict[str, Any]] = []
         self.best: float = math.inf
+        self.best_key: tuple[int, float] = (0, math.inf)  #: (episodes ended by a limit, score) of the best
         self.best_step: int | None = None
         #: the base policy alone on each evaluation scenario (residual agents), for best_by="mean_relative"
         self.base_eval: dict[str, dict[str, float]] = {}
@@ -211,10 +212,11 @@ class TrackingEvalCallback(BaseCallback):
         row: dict[str, Any] = {"timesteps": self.steps, "wall_time_s": round(t - self.t0, 3)}
         ep = [e["r"] for e in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
         row["train_episode_return"] = float(np.mean(ep)) if ep else math.nan
-        parts, scores = [], {}
+        parts, scores, raw, failed = [], {}, {}, 0
         for name, env in self.envs.items():
             m = self._run(self.policy_now, env)
-            scores[name] = model_score(m)
+            scores[name], raw[name] = model_score(m), float(m["rmse_mean"])
+            failed += int(m["failed"])
             split = ("failed",) if self.config.eval_split is not None else ()
             for key in ("rmse_q1", "rmse_q2", "rmse_mean", "aae_q1", "aae_q2", "return", *split):
                 row[f"{name}/{key}"] = m[key]
@@ -222,13 +224,17 @@ class TrackingEvalCallback(BaseCallback):
                          + (f" FAILED ({int(m['failed'])})" if m["failed"] else ""))
         if self.config.best_by == "mean_relative" and self.base_eval:
             score = float(np.mean([scores[n] / model_score(self.base_eval[n]) for n in self.scenarios]))
+            own = float(np.mean([raw[n] / model_score(self.base_eval[n]) for n in self.scenarios]))
         else:
-            score = scores[self.scenarios[0]]
+            score, own = scores[self.scenarios[0]], raw[self.scenarios[0]]
         row["score"] = score
-        improved = score < self.best or self.best_step is None
+        # the best checkpoint: the fewest episodes ended by a limit, then the lowest score (with failures:
+        # over each episode's own steps), so that among checkpoints that all fail the least failing is kept
+        key = (failed, own if math.isfinite(own) else math.inf)
+        improved = self.best_step is None or key < self.best_key
         row["best"] = bool(improved)
         if improved:
-            self.best, self.best_step = score, self.steps
+            self.best, self.best_key, self.best_step = score, key, self.steps
             self.model.save(self.workdir / "model.zip")
             if self.vecnormalize is not None:
                 self.vecnormalize.save(str(self.workdir / "vecnormalize.pkl"))

@@ -11,15 +11,17 @@ folder ``out``. Every agent's config must declare the campaign's protocol: ``tra
 ``eval_split: validation``, the campaign's ``track`` and ``n_timesteps`` = its ``budget`` (a one-line
 error naming the field otherwise, before anything is trained).
 
-A piece is (agent, seed): trained by ``python -m smc_gym.train --algo A [--residual B | --config FILE]
---seed K --out <out>/<agent>`` (the exact command, in the piece's command.txt and printed) into
-``<out>/<agent>/seed-<K>/``. A piece is *done* when its train_info.json records the sha256 of the
-resolved config (:meth:`~smc_gym.rl.config.AgentConfig.config_hash`) that the campaign would train now;
-done pieces are skipped, *stale* ones (another config hash) retrained with ``--force``, *missing* ones
-trained. Pieces run one at a time in seed-major order (seed 0 of every agent, then seed 1, ...), each
-installed as soon as it finishes (:mod:`smc_gym.rl.seed_folder`: a kill leaves the old piece or the new
-one), so a session can run some pieces, commit them and leave the rest to the next. ``--max-pieces N``
-stops after N trained pieces; ``--dry-run`` prints every piece's state and command and trains nothing.
+A piece is (agent, seed): trained by ``python -m smc_gym.train --algo A [--residual B | --config FILE] --seed
+K --out <out>/<agent>`` (the exact command, in the piece's command.txt and printed) into
+``<out>/<agent>/seed-<K>/``. A piece is *done* when its train_info.json records the sha256 of the resolved
+config (:meth:`~smc_gym.rl.config.AgentConfig.config_hash`) that the campaign would train now; done pieces are
+skipped, *stale* ones (another config hash) retrained with ``--force``, *missing* ones trained. Pieces run one
+at a time in seed-major order (seed 0 of every agent, then seed 1, ...), each installed as soon as it finishes
+(:mod:`smc_gym.rl.seed_folder`: a kill leaves the old piece or the new one), so a session can run some pieces,
+commit them and leave the rest to the next. Each piece's state is read again just before it trains, so a
+second campaign process on other seeds (``--seeds 4,3``) never makes one retrain a piece the other finished.
+``--max-pieces N`` stops after N trained pieces; ``--dry-run`` prints every piece's state and command and
+trains nothing.
 ``--install`` installs every finished agent from the staging folder as ``agents/<agent>/`` (the folder
 holding ``out``; the whole agent folder swapped in one step, ``default_seed.txt`` the seed with the best
 validation score) and deletes its staged folder; installed pieces count as done.
@@ -108,6 +110,7 @@ class Piece:
     folder: Path
     config_hash: str
     state: str  #: done, stale or missing
+    spec: str = ""  #: the campaign's entry for the agent (a config name or path)
 
     @property
     def command(self) -> str:
@@ -183,14 +186,15 @@ def pieces(campaign: Campaign, agents: Sequence[str] | None = None, seeds: Seque
                 else:
                     state = "stale"
             argv = _argv(a, cfg, seed, Path(campaign.out) / cfg.name, force=state == "stale")
-            out.append(Piece(cfg.name, seed, tuple(argv), folder, digest, state))
+            out.append(Piece(cfg.name, seed, tuple(argv), folder, digest, state, a))
     return out
 
 
 def install(campaign: Campaign, agents: Sequence[str] | None = None) -> list[str]:
     """Install every finished agent of the campaign (or of ``agents``) as ``install_dir/<agent>/``: its
     seed folders (staged or already installed) and ``default_seed.txt`` = the seed with the best validation
-    score (train_info.json ``best_score``; ties: the lowest seed), the whole agent folder swapped in one
+    checkpoint (train_info.json: the fewest validation episodes ended by a limit, then ``best_score``; ties:
+    the lowest seed), the whole agent folder swapped in one
     step (an :class:`~smc_gym.output.OutputSet` unit: a kill leaves the old agent folder or the new one);
     then the staged folder is deleted. A ConfigError before anything changes when a piece is missing or
     stale. Returns one line per agent."""
@@ -211,9 +215,10 @@ def install(campaign: Campaign, agents: Sequence[str] | None = None) -> list[str
     dest = install_dir(campaign)
     lines = []
     for name, ps in by_agent.items():
-        scores = {p.seed: json.loads((p.folder / "train_info.json").read_text(encoding="utf-8"))["best_score"]
-                  for p in ps}
-        default = min(scores, key=lambda k: (scores[k], k))
+        infos = {p.seed: json.loads((p.folder / "train_info.json").read_text(encoding="utf-8")) for p in ps}
+        scores = {k: float(i["best_score"]) for k, i in infos.items()}
+        failed = {k: int(i.get("best_eval", {}).get("validation/failed", 0)) for k, i in infos.items()}
+        default = min(scores, key=lambda k: (failed[k], scores[k], k))
         with OutputSet(dest, tool="campaign", targets=[f"{name}/"], units=[name], manifest=False) as o:
             for p in ps:
                 for rel, data in _read_tree(p.folder).items():
@@ -291,7 +296,11 @@ def run(argv: Sequence[str] | None = None) -> list[Piece]:
         if piece.state == "done" or args.dry_run or (args.max_pieces is not None and len(trained) >= args.max_pieces):
             print(f"{piece.state} {piece.agent} seed {piece.seed}: {piece.command}", flush=True)
             continue
-        train_cli.run(list(piece.argv))
+        now = pieces(campaign, [piece.spec], [piece.seed])[0]  # another campaign process may have trained it
+        if now.state == "done":
+            print(f"done {piece.agent} seed {piece.seed}: {piece.command}", flush=True)
+            continue
+        train_cli.run(list(now.argv))
         trained.append(piece)
         print(f"trained {piece.agent} seed {piece.seed}: {piece.command}", flush=True)
     return trained

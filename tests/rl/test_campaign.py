@@ -178,3 +178,43 @@ def test_every_algorithm_searches_at_the_one_search_budget(capsys):
     assert len(lines) == 4 and all(budget in ln for ln in lines), lines
     assert lines[3] == ("python -m smc_gym.tune_agent --algo sac --config residual-sac " + budget
                         + " --out agents/protocol/search/residual-sac")
+
+
+@pytest.mark.slow
+def test_selection_keeps_the_checkpoint_with_the_fewest_failed_episodes(tmp_path, monkeypatch):
+    """Checkpoints that all fail some validation episode (score inf each) are told apart by how many
+    failed, then by their RMSE over their own steps: the first one is not kept by default."""
+    from smc_gym.rl import callbacks
+
+    script = iter([(13, 1412.0), (3, 60.0), (5, 10.0), (4, 30.0)])  # (failed episodes, rmse_mean) per evaluation
+
+    def scripted(policy_for, batches):
+        failed, rmse = next(script)
+        return {"rmse_q1": rmse, "rmse_q2": rmse, "rmse_mean": rmse, "aae_q1": rmse, "aae_q2": rmse,
+                "return": -rmse, "episodes": 36, "failed": failed}
+
+    monkeypatch.setattr(callbacks, "run_split", scripted)
+    cfg = tmp_path / "sac-tiny.yaml"
+    cfg.write_text(yaml.safe_dump({**TINY_SAC, "n_timesteps": 400}))
+    train_mod.run(["--algo", "sac", "--config", str(cfg), "--seed", "0", "--out", str(tmp_path / "a"), "--no-progress"])
+    info = json.loads((tmp_path / "a" / "seed-0" / "train_info.json").read_text())
+    assert info["best_timesteps"] == 200 and info["best_eval"]["validation/failed"] == 3
+    assert info["best_score"] == float("inf")  # its score stays inf: it failed episodes
+
+
+@pytest.mark.slow
+def test_a_piece_another_process_finished_meanwhile_is_not_trained_again(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    path = _campaign(tmp_path)
+    real, calls = train_mod.run, []
+
+    def train_and_meanwhile_the_other(argv):  # while seed 0 trains, another process trains seed 1
+        calls.append(argv[argv.index("--seed") + 1])
+        if len(calls) == 1:
+            real([*argv[:argv.index("--seed")], "--seed", "1", *argv[argv.index("--seed") + 2:]])
+        return real(argv)
+
+    monkeypatch.setattr(train_mod, "run", train_and_meanwhile_the_other)
+    assert main(["--campaign", str(path)]) == 0
+    assert calls == ["0"]
+    assert [ln.split(":")[0] for ln in _states(capsys.readouterr().out)] == ["trained sac seed 0", "done sac seed 1"]
