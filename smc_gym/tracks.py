@@ -178,7 +178,8 @@ def deploy(policy: Any, limit: float, name: str | None = None) -> Any:
         return out
     _, t0, _ = trained_cap(name or policy.name, getattr(policy, "train_seed", None))
     if t0 is not None:
-        out.beta = min(1.0, float(policy.beta) * t0 / float(limit))  # the residual's authority [N m] as trained
+        beta0 = float(getattr(getattr(policy, "config", None), "beta", policy.beta))  # the card's, not the env-scaled
+        out.beta = min(1.0, beta0 * t0 / float(limit))  # the residual's authority [N m] as trained
     return out
 
 

@@ -124,19 +124,32 @@ class DeploySpec:
     observation: str  #: a key of smc_gym.policies.observation.OBSERVATIONS
     normalize: bool  #: normalization.json applies to the RL input
     train_seed: int = field(metadata=bounded(0, MAX_SEED, "-"))
+    #: [N m] the training env's actuator limit (both joints' largest), so that the agent commands the torques
+    #: it was trained with on an env of another limit; None: not recorded (cards written before it was)
+    tau_max: float | None = None
 
     def __post_init__(self) -> None:
         check_bounds(self, "agent")
+        if self.tau_max is not None and not (math.isfinite(self.tau_max) and self.tau_max > 0):
+            raise ValueError(f"agent: tau_max={self.tau_max!r}: expected a finite torque > 0 N m or null")
 
     @classmethod
     def from_config(cls, cfg: Any, name: str | None = None) -> DeploySpec:
         """From an :class:`~smc_gym.rl.config.AgentConfig` (its seed is the training seed)."""
+        tau_max = getattr(cfg, "tau_max", None)  # the track trained under, else the training scenario's limit
+        if tau_max is None and getattr(cfg, "scenario", None):
+            from ..scenarios import load_scenario
+
+            tau_max = max(load_scenario(cfg.scenario).tau_max)
         return cls(name or cfg.name, cfg.algo, cfg.residual, float(cfg.beta),
-                   bool(cfg.include_base_action and cfg.residual), cfg.observation, bool(cfg.normalize), int(cfg.seed))
+                   bool(cfg.include_base_action and cfg.residual), cfg.observation, bool(cfg.normalize), int(cfg.seed),
+                   None if tau_max is None else float(tau_max))
 
     @classmethod
     def from_json(cls, d: Any) -> DeploySpec:
-        ok = (isinstance(d, dict) and set(d) == set(cls.__dataclass_fields__)
+        ok = (isinstance(d, dict) and set(cls.__dataclass_fields__) - {"tau_max"} <= set(d) <= set(cls.__dataclass_fields__)
+              and (d.get("tau_max") is None or (isinstance(d["tau_max"], (int, float))
+                                                and not isinstance(d["tau_max"], bool)))
               and isinstance(d["name"], str) and isinstance(d["algo"], str) and d["algo"]
               and (d["residual"] is None or (isinstance(d["residual"], str) and d["residual"]))
               and isinstance(d["beta"], (int, float)) and not isinstance(d["beta"], bool)
@@ -148,7 +161,19 @@ class DeploySpec:
         if d["residual"] is not None and not _is_policy_name(d["residual"]):
             raise ValueError(f"residual {d['residual']!r:.80}: expected a policy name (a controller or agent), "
                              "not a path")
-        return cls(**d)
+        try:
+            return cls(**{**d, "tau_max": None if d.get("tau_max") is None else float(d["tau_max"])})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(str(exc)) from None
+
+    def beta_on(self, tau_max: Any) -> float:
+        """The action scale on an env of actuator limit ``tau_max`` [N m] (per joint) that commands the torques
+        the agent was trained with: beta T_0 / L, T_0 = :attr:`tau_max` as trained and L the env's largest
+        limit (beta itself where T_0 is not recorded). A pure agent's cap and a residual agent's authority
+        [N m] stay beta T_0; the env then clips at its own limit."""
+        if self.tau_max is None or tau_max is None:
+            return float(self.beta)
+        return float(self.beta) * float(self.tau_max) / float(np.max(np.asarray(tau_max, dtype=np.float64)))
 
     @property
     def input_dim(self) -> int:
@@ -397,7 +422,20 @@ def load_agent(path: str | os.PathLike, env: Any, name: str | None = None, seed:
             raise ConfigError(f"{where}: beta={beta!r}: allowed {lo:g} <= beta <= {hi:g}")
         spec = DeploySpec(**{**asdict(spec), "beta": float(beta)})
     base = _base_policy(spec.residual, env, where, name or spec.name, make_base) if spec.residual else None
-    return AgentPolicy(actor, spec, base=base, normalizer=normalizer, name=name or spec.name, train_seed=spec.train_seed)
+    policy = AgentPolicy(actor, spec, base=base, normalizer=normalizer, name=name or spec.name, train_seed=spec.train_seed)
+    if "beta" not in overrides:  # the torques it was trained with, whatever the env's limit
+        policy.beta = spec.beta_on(_env_tau_max(env))
+    return policy
+
+
+def _env_tau_max(env: Any) -> Any:
+    """The env's actuator limit [N m] per joint, or None for an env that does not say."""
+    from ..control.env_access import env_attribute
+
+    try:
+        return env_attribute(env, "tau_max")
+    except (AttributeError, IndexError):
+        return None
 
 
 # --- the family ----------------------------------------------------------------------------------

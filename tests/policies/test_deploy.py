@@ -36,10 +36,13 @@ def test_shipped_agent_deploys_and_acts_with_pickle_disabled(monkeypatch, name, 
     def refuse(*args, **kwargs):
         raise AssertionError("pickle used while deploying")
 
+    env = gym.make("TwoLinkTracking-v0", scenario=SCENARIO[name], horizon=0.05)
+    # numba loads its compiled kernels' cache index with pickle (a residual's base): load them first, so that
+    # what is refused below is any unpickling by the deploy itself
+    make_policy(name, env, seed=seed).predict(env.reset(seed=0)[0], None, None, True)
     monkeypatch.setattr(pickle, "load", refuse)
     monkeypatch.setattr(pickle, "loads", refuse)
     monkeypatch.setattr(pickle, "Unpickler", refuse)
-    env = gym.make("TwoLinkTracking-v0", scenario=SCENARIO[name], horizon=0.05)
     policy = make_policy(name, env, seed=seed)
     assert policy.train_seed == seed and isinstance(policy.train_seed, int)
     obs, _ = env.reset(seed=0)
@@ -185,3 +188,30 @@ def test_beta_override_and_unknown_override():
         make_policy("residual-sac", env, gamma=0.3)
     with pytest.raises(ConfigError, match="beta=2"):
         make_policy("residual-sac", env, beta=2)
+
+
+def test_an_agent_commands_the_torques_it_was_trained_with_on_an_env_of_another_limit(tmp_path):
+    """agent.json's tau_max (the training env's limit T_0): on an env of limit L the action scale is
+    beta T_0 / L, so the torque tau = a L is the same on every env (until the env clips it)."""
+    folder = tmp_path / "capped" / "seed-0"
+    shutil.copytree(seed_dir(AGENTS_DIR / "sac", 0), folder)
+    card = json.loads((folder / "agent.json").read_text())
+    card["agent"].update(beta=1.0, tau_max=200.0)  # trained under the cap-200 track with full scale
+    (folder / "agent.json").write_text(json.dumps(card))
+    obs = _obs(16)
+    torques = {}
+    for limit in (200.0, 1000.0):
+        env = gym.make("TwoLinkTracking-v0", tau_max=[limit, limit])
+        policy = load_agent(folder, env)
+        assert policy.beta == pytest.approx(200.0 / limit)
+        torques[limit] = policy.predict(obs, deterministic=True)[0].astype(np.float64) * limit
+    np.testing.assert_allclose(torques[1000.0], torques[200.0], rtol=1e-6, atol=1e-3)
+    assert np.abs(torques[1000.0]).max() <= 200.0 + 1e-3  # the cap it was trained with, not 1000 N m
+    del card["agent"]["tau_max"]  # a card from before tau_max was recorded: beta as written
+    (folder / "agent.json").write_text(json.dumps(card))
+    assert load_agent(folder, gym.make("TwoLinkTracking-v0")).beta == 1.0
+    for bad in (0.0, -5.0, "200", True, float("inf")):
+        card["agent"]["tau_max"] = bad
+        (folder / "agent.json").write_text(json.dumps(card))
+        with pytest.raises(AgentUnavailable):
+            load_agent(folder, gym.make("TwoLinkTracking-v0"))
