@@ -258,8 +258,8 @@ def _main(argv: Sequence[str] | None) -> int:
             track_results, track_jobs = {}, 0
             for track in tracks:  # each track's scenarios again, every policy under its limit (smc_gym.tracks)
                 treq, reuse = track_request(plan.request, plan, track)
-                track_results[track.name] = [r for r in results if r.scenario in reuse and r.controller not in
-                                             plan.train_seeds]
+                track_results[track.name] = [r for r in [*results, *split_results]
+                                             if r.scenario in reuse and r.controller not in plan.train_seeds]
                 if treq is None:
                     continue
                 try:

@@ -39,7 +39,7 @@ def ranked_entries(md: str) -> dict[tuple[str, str], list[str]]:
     """(track, scenario) -> the controllers leaderboard.md ranks there (rows whose rank cell is a number)."""
     out, key = {}, None
     for line in md.splitlines():
-        head = re.fullmatch(r"#### (\S+) / (\S+)", line)
+        head = re.fullmatch(r"#### (\S+) / (\S+)(?: \(.*\))?", line)  # "(the held-out test split: ...)"
         if head:
             key = head.groups()
             out[key] = []
@@ -60,7 +60,7 @@ def violations(results_csv: str, md: str, tracks) -> list[str]:
     bad = []
     for (track, scenario), names in ranked_entries(md).items():
         t = by_name[track]
-        assert scenario in t.scenarios, f"{track} ranks {scenario}, not one of its scenarios"
+        assert scenario in (*t.scenarios, "test"), f"{track} ranks {scenario}, not one of its scenarios nor the test split"
         caps = {"max_torque_Nm": min(t.tau_max, t.budgets.max_torque_Nm),
                 "chattering_rate_Nm_s": t.budgets.chattering_rate_Nm_s,
                 "control_effort_N2m2s": t.budgets.control_effort_N2m2s}
@@ -113,6 +113,39 @@ def test_small_run_ranks_each_track_within_its_budgets(small_run):
     assert re.search(r"\| td3 \|.*trained at cap 200 N m", wide)
     prov = json.loads((d / "out" / "provenance.json").read_text())
     assert [(t["name"], t["tau_max"]) for t in prov["tracks"]] == [("tight", 150.0), ("wide", 1000.0)]
+
+
+def test_each_track_ranks_the_held_out_test_split_at_its_limit(tmp_path):
+    """With the held-out splits (--splits test), every track runs them again under its limit: a table per track
+    on 'test', no torque above the limit; where the limit is the protocol base's own (1000 N m), a fixed
+    controller's test rows are its main-run rows, while an agent runs again scaled to the limit."""
+    (tmp_path / "tracks.yaml").write_text(SMALL_TRACKS)
+    proc = subprocess.run([sys.executable, "-m", "smc_gym.evaluate", "--scenarios", "case2", "--controllers", "pid,td3",
+                           "--splits", "test", "--seeds", "1", "--horizon", "0.2", "--tracks", str(tmp_path / "tracks.yaml"),
+                           "--no-figures", "--quiet", "--jobs", "1", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    text, md = (tmp_path / "out" / "results.csv").read_text(), (tmp_path / "out" / "leaderboard.md").read_text()
+    rows = list(csv.DictReader(io.StringIO(text)))
+    ranked = ranked_entries(md)
+    assert {("tight", "test"), ("wide", "test")} <= set(ranked)
+    assert "#### tight / test (the held-out test split" in md
+    assert violations(text, md, T.load_tracks(tmp_path / "tracks.yaml")) == []
+
+    def test_rows(track, name):
+        return {(r["train_seed"], r["seed"], r["joint"]): r for r in rows
+                if (r["track"], r["scenario"], r["controller"]) == (track, "test", name)}
+
+    n_test = len({r["seed"] for r in test_rows("", "pid").values()})
+    assert n_test >= 24
+    for track in ("tight", "wide"):
+        for name in ("pid", "td3"):
+            assert {k[1] for k in test_rows(track, name)} == {k[1] for k in test_rows("", name)}  # every test episode
+    assert max(float(r["max_torque_Nm"]) for r in rows if (r["track"], r["scenario"]) == ("tight", "test")) <= 150.0 + 1e-9
+    main, wide = test_rows("", "pid"), test_rows("wide", "pid")
+    assert all(wide[k]["rmse_deg"] == main[k]["rmse_deg"] for k in main)  # reused: the limit is the base's own
+    main, wide = test_rows("", "td3"), test_rows("wide", "td3")
+    assert any(wide[k]["rmse_deg"] != main[k]["rmse_deg"] for k in main)  # the agent scaled to 1000 N m
 
 
 def test_the_check_fails_on_a_planted_violation(small_run):

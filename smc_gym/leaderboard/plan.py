@@ -438,7 +438,8 @@ def _protocol():
 def _split_job(b: SplitBatch, i: int, name: str, req: PlanRequest, train_seed: int | None) -> Job:
     """The job of one held-out batch: row r reset with seed BASE + its episode index; no trace rows."""
     n = len(b.index)
-    return Job(b.scenario.to_dict(), name, req.seed_base + b.index, b.index.copy(), b.q0, b.dq0, np.full(n, np.nan),
+    sc = b.scenario if req.tau_max is None else b.scenario.with_overrides(tau_max=(req.tau_max, req.tau_max))  # a track's
+    return Job(sc.to_dict(), name, req.seed_base + b.index, b.index.copy(), b.q0, b.dq0, np.full(n, np.nan),
                np.zeros(0, dtype=np.int64), req.settle_threshold_deg, train_seed, req.tau_max, b.options, b.episodes, i)
 
 
@@ -465,18 +466,24 @@ def select_tracks(text: str | None) -> tuple[Track, ...]:
 
 
 def track_request(req: PlanRequest, plan: Plan, track: Track) -> tuple[PlanRequest | None, set[str]]:
-    """(the request that runs ``track``'s scenarios of ``plan`` under its limit, or None when nothing needs
-    to run; the scenarios whose fixed controllers' main-run results are the track's as they are). Where the
+    """(the request that runs ``track``'s scenarios of ``plan`` and the main run's held-out splits under its
+    limit, or None when nothing needs to run; the scenarios (:data:`HELDOUT_BATCH` for the splits' batch) whose
+    fixed controllers' main-run results are the track's as they are). Where the
     limit is every one of those scenarios' own tau_max, a fixed controller runs exactly as in the main run, so
     only the trained agents (whose action scale the track sets) run again."""
     names = list(req.scenarios) if req.scenarios is not None else scenario_names()
     mine = [(n, sc) for n, sc in zip(names, plan.scenarios, strict=True) if sc.name in track.scenarios]
     if not mine:
         return None, set()
-    same = all(tuple(sc.tau_max) == (track.tau_max, track.tau_max) for _, sc in mine)
+    # the held-out splits of the main run under the track's limit too (their rows' track = its name), so that
+    # the test split is ranked at one actuator for every policy; their batch counts as one more scenario
+    limits = [tuple(sc.tau_max) for _, sc in mine]
+    if req.splits:
+        limits.append(tuple(_protocol().base.tau_max))
+    same = all(lim == (track.tau_max, track.tau_max) for lim in limits)
     controllers = [c for c in plan.controllers if not same or c in plan.train_seeds]
-    reuse = {sc.name for _, sc in mine} if same else set()
+    reuse = ({sc.name for _, sc in mine} | ({HELDOUT_BATCH} if req.splits else set())) if same else set()
     if not controllers:
         return None, reuse
     return dataclasses.replace(req, scenarios=tuple(n for n, _ in mine), controllers=tuple(controllers),
-                               tau_max=float(track.tau_max), splits=()), reuse
+                               tau_max=float(track.tau_max)), reuse

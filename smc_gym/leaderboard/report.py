@@ -29,7 +29,9 @@ from ..metrics import Metric
 from ..provenance import portable_command, protocol_record, versions
 from . import stats as _stats
 from .plan import Plan
+from .splits import SPLIT_NAMES
 from .summary import BOOTSTRAP_RESAMPLES, IQM_MIN_SEEDS, SCORE, Summary
+HELDOUT_TEST = SPLIT_NAMES[0]  #: "test": the held-out split each track ranks first
 
 __all__ = [
     "OVER_MARK",
@@ -683,7 +685,7 @@ def track_sections(rows: Sequence[dict], tracks: Sequence) -> list[str]:
     """"Effort tracks": per track its limit and budgets, then one table per scenario it ranks that has rows
     (the track's re-run, ``track`` column = its name); [] without tracks or rows."""
     present = {(r.get("track", ""), r["scenario"]) for r in rows}
-    tracks = [t for t in tracks if any((t.name, sc) in present for sc in t.scenarios)]
+    tracks = [t for t in tracks if any((t.name, sc) in present for sc in (HELDOUT_TEST, *t.scenarios))]
     if not tracks:
         return []
     lines = ["## Effort tracks", "",
@@ -693,14 +695,17 @@ def track_sections(rows: Sequence[dict], tracks: Sequence) -> list[str]:
              "checked on every scenario the track ranks. Figures: max over runs and joints; mean RMSE as in the "
              "tables above. An entry over a budget on a scenario is marked " + OVER_MARK + " and not ranked there. "
              "An agent trained with another cap is noted 'trained at cap X N m': its torques are scaled to the "
-             "track's limit, not as trained.", ""]
+             "track's limit, not as trained. Each track's first table is the held-out test split (the rows of "
+             "results.csv with scenario test and that track), every policy under the one limit: the ranking at equal "
+             "actuator on episodes no policy was trained, tuned or selected on.", ""]
     for t in tracks:
         budgets = ", ".join(f"{_metrics.metric(c).label} <= {_budget(v)} {_unit(_metrics.metric(c))}"
                             for c, v in t.budgets.values().items())
         lines += [f"### Track {md_escape(t.name)}: limit {t.tau_max:g} N m", "", md_escape(t.description), "",
                   f"Budgets per run and joint: {budgets}.", ""]
-        for sc in t.scenarios:
+        for sc in (HELDOUT_TEST, *t.scenarios):
             table = track_table(rows, t, sc)
             if table:
-                lines += [f"#### {md_escape(t.name)} / {md_escape(sc)}", "", *table, ""]
+                what = " (the held-out test split: every policy at this limit)" if sc == HELDOUT_TEST else ""
+                lines += [f"#### {md_escape(t.name)} / {md_escape(sc)}{what}", "", *table, ""]
     return lines
