@@ -18,6 +18,10 @@ These blocks of README.md are generated, each between HTML comment markers:
   finding on Fig. 7's tracking times;
 - ``<!-- heldout:begin -->`` ... ``end``: the ranking table of leaderboard.md's held-out test split section
   (:mod:`smc_gym.leaderboard.heldout`: test RMSE whole / first 1 s / after 1 s, train and validation, the gaps);
+- ``<!-- track-test:begin -->`` ... ``end``: each effort track's table on the held-out test split (every
+  policy at the track's one actuator limit, budgets checked), from leaderboard.md's "Effort tracks";
+- ``<!-- agents:begin -->`` ... ``end``: the table of leaderboard.md's "RL agents: training budgets"
+  (:mod:`smc_gym.leaderboard.agents_card`);
 - ``<!-- robustness:begin -->`` ... ``end``: the findings paragraph of leaderboard/robustness/robustness.md
   (:func:`smc_gym.leaderboard.robustness_report.findings`).
 
@@ -127,6 +131,36 @@ def heldout_block(text: str) -> str:
     return table
 
 
+def agents_block(text: str) -> str:
+    """The table of leaderboard.md's section :data:`smc_gym.leaderboard.agents_card.AGENTS_HEADING` (what each
+    agent was trained on, selected on, its cap, budget and seeds)."""
+    from .leaderboard.agents_card import AGENTS_HEADING
+
+    if AGENTS_HEADING + "\n" not in text:
+        return f"(No RL agent ran: leaderboard.md has no section '{AGENTS_HEADING}'.)"
+    sec = text.split(AGENTS_HEADING + "\n", 1)[1].split("\n## ", 1)[0]
+    table = next((b.strip() for b in sec.split("\n\n") if b.strip().startswith("| agent |")), None)
+    if table is None:
+        raise ValueError(f"leaderboard.md's section '{AGENTS_HEADING}' has no table")
+    return table
+
+
+def track_test_block(text: str) -> str:
+    """Each effort track's table on the held-out test split (leaderboard.md's "#### <track> / test ..."), under a
+    line naming the track: every policy ranked at one actuator limit."""
+    parts = []
+    for m in re.finditer(r"^### Track (\S+): limit (\S+) N m$", text, flags=re.M):
+        sec = text[m.end():].split("\n### ", 1)[0].split("\n## ", 1)[0]
+        head = re.search(rf"^#### {re.escape(m[1])} / test \(.*\)$", sec, flags=re.M)
+        if head is None:
+            continue
+        table = sec[head.end():].strip().split("\n\n", 1)[0].strip()
+        if not table.startswith("| rank |"):
+            raise ValueError(f"leaderboard.md's track {m[1]}: its test-split heading has no ranking table")
+        parts.append(f"Track {m[1]}, every policy at {m[2]} N m on the test split:\n\n{table}")
+    return "\n\n".join(parts) or "(No effort track ran on the test split: leaderboard.md has no table '#### <track> / test'.)"
+
+
 def tuned_block(text: str) -> str:
     """The paragraph of leaderboard.md's "Tuned at equal effort" that starts with
     :data:`smc_gym.leaderboard.report.TUNED_SUMMARY` (every figure in it generated from the tables)."""
@@ -190,6 +224,8 @@ def update(root: Path) -> tuple[str, str]:
     new = _replace(new, "baselines", baselines_block(check))
     new = _replace(new, "tuned", tuned_block(board))
     new = _replace(new, "heldout", heldout_block(board))
+    new = _replace(new, "track-test", track_test_block(board))
+    new = _replace(new, "agents", agents_block(board))
     new = _replace(new, "claims", claims_block(check))
     new = _replace(new, "robustness", robustness_block((root / "leaderboard" / "robustness" / "robustness.md").read_text()))
     return readme, new

@@ -94,6 +94,9 @@ class Job:
     #: a held-out split's episodes: ref_seed, start (N,) int, family (N,) str (smc_gym.leaderboard.heldout); None
     episodes: dict | None = None
     batch: int = 0  #: index of this job's batch among its split's batches (several while the env takes one reference)
+    #: an agent's training seeds stacked in this one batch (row blocks in this order: :func:`_stacked`); None: one seed
+    stack: tuple[int, ...] | None = None
+    row_train_seeds: np.ndarray | None = None  #: (N,) each row's training seed (a stacked job); None: train_seed
 
     @property
     def scenario_name(self) -> str:
@@ -116,12 +119,19 @@ class Job:
 
     def build(self):
         """(Scenario, env, policy): from the planning process's cache when there, else rebuilt."""
-        cached = _BUILT.pop(self.cache_key, None) if self.episodes is None else None  # a split's: built here
+        stacked = self.stack is not None
+        cached = _BUILT.pop(self.cache_key, None) if self.episodes is None and not stacked else None  # else built here
         if cached is not None:
             return cached
         sc = Scenario.from_dict(self.scenario)
         env = make_env(sc, len(self.seeds))
-        return sc, env, _under_limit(policy_api()[1], self.track_limit)(self.controller, env, **_seed_kw(self.train_seed))
+        make = _under_limit(policy_api()[1], self.track_limit)
+        if not stacked:
+            return sc, env, make(self.controller, env, **_seed_kw(self.train_seed))
+        from ..policies.agents import StackedAgentPolicy
+
+        sizes = [int(np.count_nonzero(self.row_train_seeds == k)) for k in self.stack]
+        return sc, env, StackedAgentPolicy([make(self.controller, env, seed=int(k)) for k in self.stack], sizes)
 
 
 def _seed_kw(train_seed: int | None) -> dict:
@@ -407,6 +417,12 @@ def build_plan(req: PlanRequest, notice: Callable[[str], Any] = print,
                                       unavailable))
             if len(run_seeds) > 1:
                 descriptions[name] = {"default": descriptions[name], "train_seeds": list(run_seeds)}
+        if len(run_seeds) > 1 and _stackable([built[(scenarios[0].name, None if k == train_seeds[name] else k)][2]
+                                              for k in run_seeds]):
+            jobs += [_stacked(Job(sc.to_dict(), name, *rows[sc.name], req.settle_threshold_deg, train_seeds[name],
+                                  req.tau_max), run_seeds) for sc in scenarios]
+            jobs += [_stacked(_split_job(b, i, name, req, train_seeds[name]), run_seeds) for i, b in enumerate(split_rows)]
+            continue
         for k in run_seeds:
             for sc in scenarios:
                 sc_env_policy = built[(sc.name, None if k == train_seeds[name] else k)]
@@ -433,6 +449,48 @@ def _protocol():
     from ..protocol import load_protocol
 
     return load_protocol()
+
+
+def _stackable(policies: Sequence) -> bool:
+    """An agent's seeds can share one batch (:class:`~smc_gym.policies.agents.StackedAgentPolicy`): every
+    seed an AgentPolicy with the same residual base."""
+    from ..policies.agents import AgentPolicy
+
+    return (all(isinstance(p, AgentPolicy) for p in policies)
+            and len({(p.config.residual, p.base is None) for p in policies}) == 1)
+
+
+def _tile(value: Any, n: int, blocks: Sequence[np.ndarray]) -> Any:
+    """A per-row value of ``n`` rows (an array or a list with a leading axis n) taken at each block's rows, in
+    order; anything else (one value for every row) as it is."""
+    if isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == n:
+        return np.concatenate([value[b] for b in blocks])
+    if isinstance(value, (list, tuple)) and len(value) == n:
+        return [value[i] for b in blocks for i in b]
+    return value
+
+
+def _stacked(job: Job, seeds: Sequence[int]) -> Job:
+    """``job`` (of the default training seed ``job.train_seed``) for every training seed in ``seeds`` as one
+    batch: a block of rows per seed, in order; the default seed's block has every row (its settling-sweep rows
+    and traces), the others only the leaderboard rows (what :func:`smc_gym.leaderboard.run.merge_seeds` keeps
+    of a per-seed job). Each row keeps its reset seed, options and episode, so each block equals that seed's
+    own job row by row."""
+    n = len(job.seeds)
+    ranked = np.flatnonzero(job.ic >= 0)
+    blocks = [np.arange(n) if k == job.train_seed else ranked for k in seeds]
+    offset = 0
+    for b, k in zip(blocks, seeds, strict=True):
+        if k == job.train_seed:
+            break
+        offset += len(b)
+    return dataclasses.replace(
+        job, seeds=_tile(job.seeds, n, blocks), ic=_tile(job.ic, n, blocks), q0=_tile(job.q0, n, blocks),
+        dq0=_tile(job.dq0, n, blocks), sweep_e0=_tile(job.sweep_e0, n, blocks), trace_rows=job.trace_rows + offset,
+        options=None if job.options is None else {k: _tile(v, n, blocks) for k, v in job.options.items()},
+        episodes=None if job.episodes is None else {k: _tile(v, n, blocks) for k, v in job.episodes.items()},
+        stack=tuple(int(k) for k in seeds),
+        row_train_seeds=np.concatenate([np.full(len(b), int(k), dtype=np.int64) for b, k in zip(blocks, seeds, strict=True)]))
 
 
 def _split_job(b: SplitBatch, i: int, name: str, req: PlanRequest, train_seed: int | None) -> Job:

@@ -88,7 +88,8 @@ def run_batch(job: Job) -> RunResult:
     return RunResult(job.scenario_name, job.controller, res.dt, res.max_steps, job.seeds.copy(), job.ic.copy(),
                      job.q0.copy(), job.sweep_e0.copy(), res.metrics, res.n_steps, res.failure, R.copy(), trace,
                      time.perf_counter() - t_start,
-                     None if job.train_seed is None else np.full(N, int(job.train_seed)), res.episode_return,
+                     (job.row_train_seeds.copy() if job.row_train_seeds is not None else
+                      None if job.train_seed is None else np.full(N, int(job.train_seed))), res.episode_return,
                      None if job.episodes is None else {k: np.asarray(v).copy() for k, v in job.episodes.items()})
 
 

@@ -42,6 +42,7 @@ import json
 import math
 import os
 import re
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -462,6 +463,51 @@ sac = partial(make_agent, "sac")
 residual_sac = partial(make_agent, "residual-sac")
 td3 = partial(make_agent, "td3")
 
-__all__ = ["AGENTS_DIR", "AgentPolicy", "AgentUnavailable", "DeploySpec", "ObsNormalizer", "agent_names", "agent_seeds",
+__all__ = ["AGENTS_DIR", "AgentPolicy", "AgentUnavailable", "DeploySpec", "ObsNormalizer", "StackedAgentPolicy",
+           "agent_names", "agent_seeds",
            "default_seed", "load_agent", "make_agent", "ppo", "read_deploy_files", "residual_sac", "resolve_seed_folder",
            "sac", "seed_dir", "seed_folder_problems", "td3", "write_deploy_files"]
+
+
+class StackedAgentPolicy(BasePolicy):
+    """Several training seeds of one agent acting on one batch: row block j (``sizes[j]`` rows, blocks in
+    order) acts with ``policies[j]`` exactly as that policy alone would on those rows; a residual agent's
+    base (the same controller config for every seed: checked) acts once on all rows. What the leaderboard
+    runs so that an agent's seeds share one vector env: one env step and one base call per control step."""
+
+    def __init__(self, policies: Sequence[AgentPolicy], sizes: Sequence[int]):
+        policies = list(policies)
+        if not policies or len(policies) != len(sizes) or any(int(s) < 0 for s in sizes):
+            raise ValueError(f"{len(policies)} policies for {len(sizes)} row blocks: expected one block each")
+        if not all(isinstance(p, AgentPolicy) for p in policies):
+            raise TypeError("StackedAgentPolicy stacks AgentPolicy objects only")
+        if len({(p.config.residual, p.base is None) for p in policies}) != 1:
+            raise ValueError("the stacked seeds have different residual bases")
+        self.policies = policies
+        self.bounds = np.cumsum([0, *[int(s) for s in sizes]])
+        first = policies[0]
+        self.base, self.name, self.train_seed, self.config = first.base, first.name, first.train_seed, first.config
+        self.action_space = first.action_space
+        self.state_shape, self.state_name = first.state_shape, first.state_name
+        self.state_trace = first.state_trace
+        self.n_rows = int(self.bounds[-1])
+
+    def initial_state(self, n_envs: int = 1):
+        return self.base.initial_state(n_envs) if self.base is not None else None
+
+    def _predict(self, obs: np.ndarray, state, deterministic: bool):
+        n = obs.shape[0]
+        if self.base is not None:
+            a_base, state = self.base.predict(obs, state, None, True)
+            a_base = np.asarray(a_base, np.float32).reshape(n, 2)
+        else:
+            a_base, state = np.zeros((n, 2), np.float32), None
+        out = np.empty((n, 2), np.float32)
+        for p, lo, hi in zip(self.policies, self.bounds[:-1], self.bounds[1:], strict=True):
+            ab = a_base[lo:hi]
+            a_rl = p.actor(p._rl_input(obs[lo:hi], ab), deterministic, p._rng)
+            out[lo:hi] = combine(ab, np.clip(a_rl, -1.0, 1.0), p.beta)
+        return out, state
+
+    def __repr__(self) -> str:
+        return f"StackedAgentPolicy({self.name!r}, train_seeds={[p.train_seed for p in self.policies]})"

@@ -522,7 +522,9 @@ def test_every_training_seed_runs_and_the_agent_is_one_entry(tmp_path):
     md = (tmp_path / "a" / "leaderboard.md").read_text()
     label = f"(range of {len(seeds)} seeds)" if len(seeds) < 5 else f"(95% bootstrap interval, n = {len(seeds)} seeds, IQM"
     assert label in md and "no confidence level is claimed" in md
-    assert md.count("| residual-sac |") == 2  # one entry in the ranked and in the further table
+    case1 = md.split("\n## case1\n")[1].split("\n## ")[0]
+    assert case1.count("| residual-sac |") == 2  # one entry in the ranked and in the further table
+    assert "| residual-sac | sac residual on proposed |" in md.split("## RL agents: training budgets")[1]
     tuned = md.split("## Tuned at equal effort")[1]
     assert "| proposed |" in tuned and "| 1 | proposed-tuned |" in tuned
     for name in ("results.csv", "leaderboard.md"):  # --jobs 1 and 2 agree (the figure list aside)

@@ -90,3 +90,64 @@ def test_the_heldout_block_is_the_test_split_ranking_table():
     assert readme.heldout_block(HELDOUT.replace("## Held-out test split", "## Held out")).startswith("(No held-out split ran")
     with pytest.raises(ValueError, match="no ranking table"):
         readme.heldout_block(HELDOUT.replace("| rank | policy", "| policy | rank"))
+
+
+TRACKS_MD = """## Effort tracks
+
+Each track ...
+
+### Track tight: limit 150 N m
+
+Budgets per run and joint: ...
+
+#### tight / test (the held-out test split: every policy at this limit)
+
+| rank | controller | mean RMSE |
+| ---: | --- | ---: |
+| 1 | pid | 1.5000 |
+| over | ag | 0.9000 |
+
+over: over the track's budget on test ...
+
+#### tight / case2
+
+| rank | controller | mean RMSE |
+| ---: | --- | ---: |
+| 1 | pid | 3.0000 |
+
+### Track wide: limit 1000 N m
+
+#### wide / case2
+
+| rank | controller | mean RMSE |
+| ---: | --- | ---: |
+| 1 | pid | 2.0000 |
+
+## RL agents: training budgets
+
+What each agent's figures were bought with.
+
+| agent | algorithm | budget [control periods] |
+| --- | --- | ---: |
+| ag | sac | 819,200 |
+
+## The leaderboard per arm
+"""
+
+
+def test_the_track_test_block_is_each_tracks_test_split_table():
+    block = readme.track_test_block(TRACKS_MD)
+    assert block.startswith("Track tight, every policy at 150 N m on the test split:\n\n| rank | controller |")
+    assert "| over | ag | 0.9000 |" in block and "3.0000" not in block and "wide" not in block  # wide ran no test split
+    assert readme.track_test_block(TRACKS_MD.replace("#### tight / test", "#### tight / other")).startswith("(No effort")
+    with pytest.raises(ValueError, match="no ranking table"):
+        readme.track_test_block(TRACKS_MD.replace("| rank | controller | mean RMSE |\n| ---: | --- | ---: |\n| 1 | pid | 1.5",
+                                                  "text\n| 1 | pid | 1.5", 1))
+
+
+def test_the_agents_block_is_the_training_budgets_table():
+    table = "| agent | algorithm | budget [control periods] |\n| --- | --- | ---: |\n| ag | sac | 819,200 |"
+    assert readme.agents_block(TRACKS_MD) == table
+    assert readme.agents_block(TRACKS_MD.replace("## RL agents: training budgets", "## RL")).startswith("(No RL agent ran")
+    with pytest.raises(ValueError, match="has no table"):
+        readme.agents_block(TRACKS_MD.replace("| agent |", "| name |"))
