@@ -69,7 +69,9 @@ def test_deployed_actions_equal_the_sb3_model(name, seed):
     a_base = policy.base.predict(obs)[0] if policy.base is not None else np.zeros((len(obs), 2), np.float32)
     x = vn.normalize_obs(rl_observation(obs, a_base if cfg.include_base_action else None, cfg.observation))
     a_sb3, _ = model.predict(x, deterministic=True)
-    expected = np.clip(a_base + np.float32(cfg.beta) * a_sb3, -1, 1)
+    # the action scale on this env (beta x the training limit / the env's: DeploySpec.beta_on)
+    assert policy.beta == pytest.approx(cfg.beta_on(env.unwrapped.tau_max))
+    expected = np.clip(a_base + np.float32(policy.beta) * a_sb3, -1, 1)
     np.testing.assert_allclose(policy.predict(obs, deterministic=True)[0], expected, rtol=0, atol=1e-6)
 
 

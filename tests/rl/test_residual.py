@@ -174,16 +174,18 @@ def test_residual_env_forwards_plant_attributes():
 
 
 def test_training_wrapper_is_the_residual_wrapper_of_the_shipped_ppo_with_the_reward_clipped():
-    """smc_gym.TrainingWrapper = ResidualWrapper(base=None, beta=0.2, action_repeat=20) + ClipReward(-1000)."""
+    """smc_gym.TrainingWrapper = ResidualWrapper(base=None, beta=0.2, action_repeat=20) + ClipReward(-1000): on the
+    default env's 1000 N m, the shipped ppo's cap (beta x its training limit), action repeat and reward clip."""
     assert smc_gym.TrainingWrapper is smc_gym.rl.TrainingWrapper
     from smc_gym.rl.config import load_agent_config
 
-    from smc_gym.policies.agents import AGENTS_DIR
+    from smc_gym.policies.agents import AGENTS_DIR, DeploySpec
 
-    # the shipped ppo's own config (configs/agents/ppo.yaml declares the campaign's)
-    cfg = load_agent_config(AGENTS_DIR / "ppo" / "seed-0" / "config.yaml")
+    cfg = load_agent_config(AGENTS_DIR / "ppo" / "seed-0" / "config.yaml")  # the shipped ppo's own config
     mine = smc_gym.TrainingWrapper(gym.make("TwoLinkTracking-v0", horizon=1.0))
-    assert (mine.beta, mine.action_repeat, mine.reward_clip, mine.base) == (cfg.beta, cfg.action_repeat, cfg.reward_clip, None)
+    cap = DeploySpec.from_config(cfg).beta_on(gym.make("TwoLinkTracking-v0").unwrapped.tau_max)
+    assert (mine.beta, mine.action_repeat, mine.reward_clip, mine.base) == (pytest.approx(cap), cfg.action_repeat,
+                                                                           cfg.reward_clip, None)
     # full scale (beta 1: up to 1000 N m), so that full torque spins the arm into the speed limit
     mine = smc_gym.TrainingWrapper(gym.make("TwoLinkTracking-v0", horizon=1.0), beta=1.0)
     theirs = gym.wrappers.ClipReward(ResidualWrapper(gym.make("TwoLinkTracking-v0", horizon=1.0), None, beta=1.0,
