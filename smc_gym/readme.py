@@ -120,15 +120,23 @@ def baselines_block(text: str) -> str:
 HELDOUT_HEADING = "## Held-out test split"
 
 
+def _section_table(text: str, heading: str, first_cell: str, absent: str, what: str) -> str:
+    """The first table (its header row starting ``first_cell``) of leaderboard.md's section ``heading``;
+    ``absent`` when there is no such section, a ValueError when the section has no such table."""
+    if heading + "\n" not in text:
+        return absent
+    sec = text.split(heading + "\n", 1)[1].split("\n## ", 1)[0]
+    table = next((b.strip() for b in sec.split("\n\n") if b.strip().startswith(first_cell)), None)
+    if table is None:
+        raise ValueError(f"leaderboard.md's section '{heading}' has no {what}")
+    return table
+
+
 def heldout_block(text: str) -> str:
     """The first table of leaderboard.md's section :data:`HELDOUT_HEADING` (every policy ranked on the test split)."""
-    if HELDOUT_HEADING + "\n" not in text:  # a run of chosen scenarios only (--scenarios): no split ran
-        return f"(No held-out split ran: leaderboard.md has no section '{HELDOUT_HEADING}'.)"
-    sec = text.split(HELDOUT_HEADING + "\n", 1)[1].split("\n## ", 1)[0]
-    table = next((b.strip() for b in sec.split("\n\n") if b.strip().startswith("| rank |")), None)
-    if table is None:
-        raise ValueError(f"leaderboard.md's section '{HELDOUT_HEADING}' has no ranking table")
-    return table
+    # a run of chosen scenarios only (--scenarios): no split ran
+    return _section_table(text, HELDOUT_HEADING, "| rank |",
+                          f"(No held-out split ran: leaderboard.md has no section '{HELDOUT_HEADING}'.)", "ranking table")
 
 
 def agents_block(text: str) -> str:
@@ -136,13 +144,8 @@ def agents_block(text: str) -> str:
     agent was trained on, selected on, its cap, budget and seeds)."""
     from .leaderboard.agents_card import AGENTS_HEADING
 
-    if AGENTS_HEADING + "\n" not in text:
-        return f"(No RL agent ran: leaderboard.md has no section '{AGENTS_HEADING}'.)"
-    sec = text.split(AGENTS_HEADING + "\n", 1)[1].split("\n## ", 1)[0]
-    table = next((b.strip() for b in sec.split("\n\n") if b.strip().startswith("| agent |")), None)
-    if table is None:
-        raise ValueError(f"leaderboard.md's section '{AGENTS_HEADING}' has no table")
-    return table
+    return _section_table(text, AGENTS_HEADING, "| agent |",
+                          f"(No RL agent ran: leaderboard.md has no section '{AGENTS_HEADING}'.)", "table")
 
 
 def track_test_block(text: str) -> str:

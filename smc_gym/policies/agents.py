@@ -346,6 +346,15 @@ def _base_policy(residual: str, env: Any, where: str, name: str, make_base: Any 
 
 
 # --- policy ------------------------------------------------------------------------------------------
+def _base_action(base: Any, obs: np.ndarray, state):
+    """(the base policy's actions (n, 2) float32, its new state) for observations (n, 14); zeros and None for
+    pure RL (no base)."""
+    if base is None:
+        return np.zeros((obs.shape[0], 2), np.float32), None
+    a_base, state = base.predict(obs, state, None, True)
+    return np.asarray(a_base, np.float32).reshape(obs.shape[0], 2), state
+
+
 class AgentPolicy(BasePolicy):
     """A trained actor (plus optional base policy and normalization) as one fixed policy, with the
     predict contract of :class:`smc_gym.control.base.BasePolicy` (the state is the base policy's, e.g.
@@ -382,14 +391,13 @@ class AgentPolicy(BasePolicy):
     def _predict(self, obs: np.ndarray, state, deterministic: bool):
         """a = clip(a_base + beta a_rl) (pure RL: a_base = 0) for float64 observations (n, 14); the base
         class has already reset the rows that start an episode."""
-        n = obs.shape[0]
-        if self.base is not None:
-            a_base, state = self.base.predict(obs, state, None, True)
-            a_base = np.asarray(a_base, np.float32).reshape(n, 2)
-        else:
-            a_base, state = np.zeros((n, 2), np.float32), None
+        a_base, state = _base_action(self.base, obs, state)
+        return self._act(obs, a_base, deterministic), state
+
+    def _act(self, obs: np.ndarray, a_base: np.ndarray, deterministic: bool) -> np.ndarray:
+        """a = clip(a_base + beta a_rl) for observations (n, 14) and the base's actions (n, 2)."""
         a_rl = self.actor(self._rl_input(obs, a_base), deterministic, self._rng)
-        return combine(a_base, np.clip(a_rl, -1.0, 1.0), self.beta), state
+        return combine(a_base, np.clip(a_rl, -1.0, 1.0), self.beta)
 
     def __repr__(self) -> str:
         base = f", base={self.config.residual!r}, beta={self.beta}" if self.base is not None else ""
@@ -496,17 +504,10 @@ class StackedAgentPolicy(BasePolicy):
         return self.base.initial_state(n_envs) if self.base is not None else None
 
     def _predict(self, obs: np.ndarray, state, deterministic: bool):
-        n = obs.shape[0]
-        if self.base is not None:
-            a_base, state = self.base.predict(obs, state, None, True)
-            a_base = np.asarray(a_base, np.float32).reshape(n, 2)
-        else:
-            a_base, state = np.zeros((n, 2), np.float32), None
-        out = np.empty((n, 2), np.float32)
+        a_base, state = _base_action(self.base, obs, state)
+        out = np.empty((obs.shape[0], 2), np.float32)
         for p, lo, hi in zip(self.policies, self.bounds[:-1], self.bounds[1:], strict=True):
-            ab = a_base[lo:hi]
-            a_rl = p.actor(p._rl_input(obs[lo:hi], ab), deterministic, p._rng)
-            out[lo:hi] = combine(ab, np.clip(a_rl, -1.0, 1.0), p.beta)
+            out[lo:hi] = p._act(obs[lo:hi], a_base[lo:hi], deterministic)
         return out, state
 
     def __repr__(self) -> str:
