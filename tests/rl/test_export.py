@@ -31,7 +31,12 @@ def test_export_reproduces_the_shipped_deploy_files(tmp_path, capsys, agent):
     assert main([str(src), str(dest)]) == 0
     assert capsys.readouterr().out.strip() == f"wrote {seed_dir(dest, 0)}"
     new, old = seed_dir(dest, 0), seed_dir(AGENTS_DIR / agent, 0)
-    assert json.loads((new / "agent.json").read_text()) == json.loads((old / "agent.json").read_text())
+    card, shipped = (json.loads((d / "agent.json").read_text()) for d in (new, old))
+    if "tau_max" not in shipped["agent"]:  # a card written before the training limit was recorded
+        from smc_gym.tracks import trained_cap
+
+        assert card["agent"].pop("tau_max") == trained_cap(str(AGENTS_DIR / agent), 0)[1]  # the limit it trained at
+    assert card == shipped
     assert json.loads((new / "normalization.json").read_text()) == json.loads((old / "normalization.json").read_text())
     a, b = load_file(str(new / "actor.safetensors")), load_file(str(old / "actor.safetensors"))
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
