@@ -13,7 +13,9 @@ reader of ``dict(net_arch=[...], activation_fn=nn.Tanh, ...)`` literals, and the
 :mod:`smc_gym.rl.export` reads them. What the agent sees and does is the env's: a run with
 ``smc_gym.TrainingWrapper`` (or ``smc_gym.rl.residual.ResidualWrapper``, then ``ClipReward``) keeps its
 ``base``, ``beta``, ``observation`` and ``include_base_action``; a run without a wrapper acts on the
-env's action directly (beta = 1). Any other wrapper is refused (it may change the observation).
+env's action directly (beta = 1); ``smc_gym.rl.episodes.TrainEpisodes`` (every reset a protocol train
+episode) gives ``train_split: train`` and an env_kwargs ``tau_max`` of an effort track's limit that
+``track``. Any other wrapper is refused (it may change the observation).
 """
 from __future__ import annotations
 
@@ -33,6 +35,8 @@ from ..config_io import ConfigError
 TRAINING_WRAPPERS = ("smc_gym.TrainingWrapper", "smc_gym.rl.TrainingWrapper", "smc_gym.rl.residual.TrainingWrapper",
                      "smc_gym.rl.ResidualWrapper", "smc_gym.rl.residual.ResidualWrapper")
 CLIP_REWARD = "gymnasium.wrappers.ClipReward"
+#: wrapper paths of the protocol's train-split episodes (smc_gym.rl.episodes.TrainEpisodes): train_split train
+TRAIN_EPISODES = ("smc_gym.rl.episodes.TrainEpisodes",)
 #: torch.nn activation class names -> smc_gym.policies.actor.ACTIVATIONS keys
 ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu"}
 WRAPPER_KEYS = ("base", "beta", "action_repeat", "reward_clip", "include_base_action", "observation")
@@ -147,14 +151,17 @@ def zoo_agent_config(run: Path, env_id: str = ENV_ID, seed: int | None = None) -
         raise ConfigError(f"{run}: algo {algo!r} (from args.yml or the folder name): allowed: {', '.join(ALGORITHMS)}")
     env_kwargs = dict(hp.get("env_kwargs") or {})
     env_kwargs.update(args.get("env_kwargs") or {})
-    unknown = set(env_kwargs) - {"scenario", "horizon"}
+    unknown = set(env_kwargs) - {"scenario", "horizon", "tau_max"}
     if unknown:
-        raise ConfigError(f"{where}: env_kwargs {sorted(unknown)[0]!r}: only scenario and horizon can be exported "
-                          "(other overrides change the task the agent was trained on)")
+        raise ConfigError(f"{where}: env_kwargs {sorted(unknown)[0]!r}: only scenario, horizon and tau_max (an effort "
+                          "track's limit) can be exported (other overrides change the task the agent was trained on)")
+    track = _track_of(env_kwargs.get("tau_max"), where) if "tau_max" in env_kwargs else None
     wrap: dict = {"beta": 1.0, "action_repeat": 1}  # no wrapper: the env's action itself
-    reward_clip = None
+    reward_clip, train_split = None, None
     for name, kwargs in _wrappers(hp.get("env_wrapper"), where):
-        if name in TRAINING_WRAPPERS:
+        if name in TRAIN_EPISODES:
+            train_split = "train"  # every reset a protocol train episode (its own seeded draws)
+        elif name in TRAINING_WRAPPERS:
             bad = set(kwargs) - set(WRAPPER_KEYS)
             if bad or (kwargs.get("base") is not None and not isinstance(kwargs.get("base"), str)):
                 raise ConfigError(f"{where}: {name} {kwargs!r:.100}: allowed keys {', '.join(WRAPPER_KEYS)} "
@@ -168,7 +175,7 @@ def zoo_agent_config(run: Path, env_id: str = ENV_ID, seed: int | None = None) -
             reward_clip = -float(lo) if lo is not None and math.isfinite(float(lo)) and float(lo) < 0 else reward_clip
         else:
             raise ConfigError(f"{where}: env_wrapper {name!r}: cannot be exported (it may change what the agent "
-                              f"sees); allowed: {', '.join(TRAINING_WRAPPERS)}, {CLIP_REWARD}")
+                              f"sees); allowed: {', '.join((*TRAIN_EPISODES, *TRAINING_WRAPPERS))}, {CLIP_REWARD}")
     norm_obs, norm_reward = _normalize(hp.get("normalize", False), where)
     params = HYPERPARAMS[algo].__dataclass_fields__
     hyper = {k: v for k, v in hp.items() if k in params and isinstance(v, (int, float, str)) and not isinstance(v, bool)}
@@ -186,7 +193,24 @@ def zoo_agent_config(run: Path, env_id: str = ENV_ID, seed: int | None = None) -
         "normalize": norm_obs, "normalize_reward": norm_obs and norm_reward, "reward_clip": reward_clip,
         "policy": hp.get("policy", "MlpPolicy"), "policy_kwargs": policy_kwargs(hp.get("policy_kwargs"), where),
         "hyperparams": hyper, "description": f"trained with rl-zoo3 ({algo} on {env_id}), imported by smc_gym.rl.export",
+        "track": track, "train_split": train_split,
     }
+
+
+def _track_of(tau_max: Any, where: str) -> str:
+    """The effort track (configs/tracks.yaml) whose limit is ``tau_max`` [N m] on both joints."""
+    from ..tracks import load_tracks
+
+    try:
+        lim = [float(x) for x in (tau_max if isinstance(tau_max, (list, tuple)) else [tau_max, tau_max])]
+    except (TypeError, ValueError):
+        lim = []
+    tracks = load_tracks()
+    match = [t.name for t in tracks if len(lim) == 2 and lim == [t.tau_max, t.tau_max]]
+    if not match:
+        raise ConfigError(f"{where}: env_kwargs tau_max={tau_max!r}: an agent exports only under an effort track's "
+                          f"limit on both joints; allowed: {', '.join(f'[{t.tau_max:g}, {t.tau_max:g}]' for t in tracks)}")
+    return match[0]
 
 
 def stage_zoo_run(run: Path, stage: Path, env_id: str = ENV_ID, seed: int | None = None, best: bool = False) -> None:
@@ -236,7 +260,10 @@ def write_zoo_run(seed_folder: Path, logs: Path, env_id: str = ENV_ID) -> Path:
     act = {v: k for k, v in ACTIVATION_NAMES.items()}[kw.activation_fn]
     pk = f"dict(net_arch={list(kw.net_arch)}, activation_fn=nn.{act}"
     pk += "" if kw.log_std_init is None else f", log_std_init={kw.log_std_init!r}"
-    hp = {"env_kwargs": {"scenario": cfg.scenario}, "env_wrapper": [{"smc_gym.TrainingWrapper": wrapper}],
+    env_kwargs = {"scenario": cfg.scenario}
+    if cfg.tau_max is not None:  # trained under an effort track: its limit, so that beta acts as trained
+        env_kwargs["tau_max"] = [cfg.tau_max, cfg.tau_max]
+    hp = {"env_kwargs": env_kwargs, "env_wrapper": [{"smc_gym.TrainingWrapper": wrapper}],
           "normalize": repr({"norm_obs": bool(cfg.normalize), "norm_reward": False}) if cfg.normalize else False,
           "n_envs": 1, "policy": cfg.policy, "policy_kwargs": pk + ")"}
     (run / env_id / "config.yml").write_text(yaml.safe_dump(hp, sort_keys=True))

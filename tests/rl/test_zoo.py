@@ -24,12 +24,12 @@ def test_zoo_files_are_named_by_algorithms_of_the_table():
 @pytest.mark.parametrize("algo", ZOO_FILES)
 def test_zoo_file_holds_the_project_settings(algo):
     hp = yaml.safe_load((ZOO / f"{algo}.yml").read_text())[ENV]
-    # the zoo file reproduces the shipped agent's settings (its seed folder's config.yaml); the protocol
-    # campaign's configs/agents/<algo>.yaml (train split, validation selection) has no zoo equivalent yet
-    from smc_gym.config_io import AGENTS_DIR
-
-    cfg = load_agent_config(AGENTS_DIR / algo / "seed-0" / "config.yaml")
-    assert hp["env_kwargs"] == {"scenario": cfg.scenario, "horizon": cfg.train_horizon}
+    # the zoo file reproduces the campaign's settings (configs/agents/<algo>.yaml): its train episodes, its
+    # track's limit on both joints, its budget; only the checkpoint selection is rl-zoo3's own
+    cfg = load_agent_config(algo)
+    assert cfg.train_split == "train" and cfg.tau_max is not None
+    assert hp["env_kwargs"] == {"scenario": cfg.scenario, "horizon": cfg.train_horizon, "tau_max": [cfg.tau_max] * 2}
+    assert next(iter(hp["env_wrapper"][0])) == "smc_gym.rl.episodes.TrainEpisodes"  # innermost
     wrap = {next(iter(w)): next(iter(w.values())) for w in hp["env_wrapper"]}
     assert wrap["smc_gym.rl.residual.ResidualWrapper"] == {"beta": cfg.beta, "action_repeat": cfg.action_repeat}
     assert wrap["gymnasium.wrappers.ClipReward"] == {"min_reward": -cfg.reward_clip}
@@ -58,7 +58,7 @@ def test_short_rl_zoo3_training_and_enjoy(tmp_path, monkeypatch, algo):
     tiny = {"ppo": ["n_envs:2", "n_steps:16", "batch_size:16", "n_epochs:1"],
             "sac": ["n_envs:1", "learning_starts:20", "batch_size:16", "gradient_steps:1"]}[algo]
     common = ["--algo", algo, "--env", ENV, "--gym-packages", "smc_gym", "-f", str(tmp_path),
-              "--env-kwargs", "horizon:0.05"]
+              "--env-kwargs", "horizon:0.05", "tau_max:[200.0,200.0]"]  # replaces the file's env_kwargs: keep its limit
     try:
         # --eval-freq below the run's length (as the README's command): rl-zoo3 then writes best_model.zip,
         # which `enjoy --load-best` needs (its default interval, 25,000 steps, is longer than a short run)
@@ -135,6 +135,30 @@ def test_export_refuses_a_zoo_run_without_best_model_and_a_foreign_wrapper(tmp_p
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "best_model.zip: not found" in err and "--eval-freq" in err
     assert err.count("\n") == 1 and not (tmp_path / "out").exists()
+    # an actuator limit that is no effort track's: refused (the agent's cap would be unknown to the tracks)
+    (run / ENV / "config.yml").write_text("env_kwargs: {tau_max: [300.0, 300.0]}\nnormalize: false\n")
+    assert export([str(run), str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "env_kwargs tau_max=[300.0, 300.0]: an agent exports only under an effort track's limit" in err
+    assert "allowed: [200, 200], [1000, 1000]" in err and not (tmp_path / "out").exists()
+
+
+def test_a_zoo_run_on_train_episodes_under_a_track_imports_as_such(tmp_path):
+    from smc_gym.rl.zoo import zoo_agent_config
+
+    run = tmp_path / "sac" / f"{ENV}_1"
+    (run / ENV).mkdir(parents=True)
+    (run / ENV / "args.yml").write_text("!!python/object/apply:collections.OrderedDict\n- - - algo\n    - sac\n"
+                                        "  - - seed\n    - 2\n")
+    (run / ENV / "config.yml").write_text(
+        "env_kwargs: {scenario: case1, horizon: 1.0, tau_max: [200.0, 200.0]}\nenv_wrapper:\n"
+        "- smc_gym.rl.episodes.TrainEpisodes: {seed: 0}\n"
+        "- smc_gym.rl.residual.ResidualWrapper: {beta: 1.0, action_repeat: 10}\n"
+        "normalize: false\nn_timesteps: 100\n")
+    cfg = zoo_agent_config(run)
+    assert (cfg["track"], cfg["train_split"], cfg["beta"], cfg["action_repeat"]) == ("cap-200", "train", 1.0, 10)
+    (run / ENV / "config.yml").write_text("env_kwargs: {scenario: case1}\nnormalize: false\n")
+    assert (zoo_agent_config(run)["track"], zoo_agent_config(run)["train_split"]) == (None, None)
 
 
 @pytest.mark.parametrize("agent", ["ppo", "residual-sac"])
@@ -168,11 +192,12 @@ def test_shipped_agent_to_zoo_and_rl_zoo3_enjoy(tmp_path, monkeypatch, agent):
         model = ALGOS[spec.algo].load(str(run / f"{ENV}.zip"), device="cpu")
         zoo_obs = env.reset()
         a_rl, _ = model.predict(zoo_obs, deterministic=True)
-        plant = gym.make(ENV, scenario=spec.scenario)
+        plant = gym.make(ENV, **kwargs)  # the zoo run's env: the scenario (and a track's limit) the agent trained at
+        assert kwargs.get("tau_max") == ([spec.tau_max] * 2 if spec.tau_max is not None else None)
         obs, _ = plant.reset(seed=0)
         policy = load_agent(folder, plant)
         a_base = policy.base.predict(obs, None, None, True)[0] if policy.base is not None else np.zeros(2)
-        expected = np.clip(a_base + spec.beta * np.clip(a_rl[0], -1, 1), -1, 1)
+        expected = np.clip(a_base + policy.beta * np.clip(a_rl[0], -1, 1), -1, 1)
         np.testing.assert_allclose(policy.predict(obs, deterministic=True)[0], expected, rtol=0, atol=1e-5)
         import rl_zoo3.enjoy as zoo_enjoy
 
