@@ -127,12 +127,10 @@ class DeploySpec:
     train_seed: int = field(metadata=bounded(0, MAX_SEED, "-"))
     #: [N m] the training env's actuator limit (both joints' largest), so that the agent commands the torques
     #: it was trained with on an env of another limit; None: not recorded (cards written before it was)
-    tau_max: float | None = None
+    tau_max: float | None = field(default=None, metadata=bounded(0.0, 1e6, "N m", lo_open=True))
 
     def __post_init__(self) -> None:
         check_bounds(self, "agent")
-        if self.tau_max is not None and not (math.isfinite(self.tau_max) and self.tau_max > 0):
-            raise ValueError(f"agent: tau_max={self.tau_max!r}: expected a finite torque > 0 N m or null")
 
     @classmethod
     def from_config(cls, cfg: Any, name: str | None = None) -> DeploySpec:
