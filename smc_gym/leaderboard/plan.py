@@ -479,11 +479,7 @@ def _stacked(job: Job, seeds: Sequence[int]) -> Job:
     n = len(job.seeds)
     ranked = np.flatnonzero(job.ic >= 0)
     blocks = [np.arange(n) if k == job.train_seed else ranked for k in seeds]
-    offset = 0
-    for b, k in zip(blocks, seeds, strict=True):
-        if k == job.train_seed:
-            break
-        offset += len(b)
+    offset = sum(len(b) for b in blocks[:list(seeds).index(job.train_seed)])  # the default block's first row
     return dataclasses.replace(
         job, seeds=_tile(job.seeds, n, blocks), ic=_tile(job.ic, n, blocks), q0=_tile(job.q0, n, blocks),
         dq0=_tile(job.dq0, n, blocks), sweep_e0=_tile(job.sweep_e0, n, blocks), trace_rows=job.trace_rows + offset,
