@@ -1,23 +1,25 @@
 # resolved config of agent 'ppo'; load with smc_gym.rl.load_agent_config
 algo: ppo
 residual: null
-beta: 0.2
+beta: 1.0
 include_base_action: true
 observation: full
 scenario: case1
+train_split: train
+eval_split: validation
+track: cap-200
 train_horizon: 1.0
 action_repeat: 20
-train_time_shifts: 8
-n_timesteps: 8000000
+train_time_shifts: 1
+n_timesteps: 819200
 n_envs: 8
 seed: 2
 normalize: true
 normalize_reward: true
 reward_clip: 1000.0
 clip_obs: 10.0
-eval_freq: 200000
-eval_scenarios:
-- case1
+eval_freq: 102400
+eval_scenarios: []
 eval_horizon: null
 best_by: first
 policy: MlpPolicy
@@ -40,5 +42,5 @@ hyperparams:
   vf_coef: 0.5
   max_grad_norm: 0.5
   target_kl: null
-description: 'PPO from scratch on case1; a = clip(beta a_rl): torques up to beta *
-  tau_max = 200 N m'
+description: 'PPO from scratch on the protocol''s train split; a = clip(beta a_rl)
+  at the cap-200 track: torques up to 200 N m'

@@ -1,24 +1,25 @@
 # resolved config of agent 'residual-sac'; load with smc_gym.rl.load_agent_config
 algo: sac
 residual: proposed
-beta: 0.01
+beta: 0.05
 include_base_action: false
 observation: errors
-scenario: light-arm
+scenario: case1
+train_split: train
+eval_split: validation
+track: cap-200
 train_horizon: 3.0
 action_repeat: 10
 train_time_shifts: 1
-n_timesteps: 100000
+n_timesteps: 819200
 n_envs: 1
 seed: 1
 normalize: true
 normalize_reward: false
 reward_clip: null
 clip_obs: 10.0
-eval_freq: 10000
-eval_scenarios:
-- light-arm
-- case1
+eval_freq: 102400
+eval_scenarios: []
 eval_horizon: null
 best_by: mean_relative
 policy: MlpPolicy
@@ -42,4 +43,4 @@ hyperparams:
   target_entropy: auto
   target_update_interval: 1
 description: 'SAC residual on proposed: a = clip(a_proposed + beta a_rl), a pure feedback
-  on (e, e_dot), trained on light-arm'
+  on (e, e_dot), trained on the protocol''s train split at the cap-200 track'

@@ -1,23 +1,25 @@
 # resolved config of agent 'sac'; load with smc_gym.rl.load_agent_config
 algo: sac
 residual: null
-beta: 0.2
+beta: 1.0
 include_base_action: true
 observation: full
 scenario: case1
+train_split: train
+eval_split: validation
+track: cap-200
 train_horizon: 1.0
 action_repeat: 10
-train_time_shifts: 4
-n_timesteps: 3000000
+train_time_shifts: 1
+n_timesteps: 819200
 n_envs: 4
 seed: 0
 normalize: true
 normalize_reward: false
 reward_clip: 1000.0
 clip_obs: 10.0
-eval_freq: 30000
-eval_scenarios:
-- case1
+eval_freq: 102400
+eval_scenarios: []
 eval_horizon: null
 best_by: first
 policy: MlpPolicy
@@ -40,5 +42,5 @@ hyperparams:
   ent_coef: auto_0.01
   target_entropy: auto
   target_update_interval: 1
-description: 'SAC from scratch on case1; a = clip(beta a_rl): torques up to beta *
-  tau_max = 200 N m'
+description: 'SAC from scratch on the protocol''s train split; a = clip(beta a_rl)
+  at the cap-200 track: torques up to 200 N m'
