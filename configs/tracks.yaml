@@ -6,7 +6,7 @@
 # rounded up (to 1,000 N m/s and 10,000 N^2 m^2 s); the peak budget is the limit.
 tracks:
   - name: cap-200
-    description: "200 N m on both joints: the RL agents' trained cap (beta 0.2 x 1000 N m), near the light-arm peaks of the default controllers (95-244 N m)"
+    description: "200 N m on both joints: the limit the RL campaign trains every agent under (pure RL a = clip(a_rl), beta 1), near the light-arm peaks of the default controllers (95-244 N m)"
     tau_max: 200.0
     # measured (docs/tracks.md): defaults under 200 N m reach 14,861 N m/s (super-twisting, case2) and
     # 393,335 N^2 m^2 s (pid, initial-conditions)

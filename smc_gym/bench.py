@@ -37,6 +37,9 @@ Rows (docs/design.md section 6; the targets are those of issues 2, 3 and 11):
 - the n-DOF arms' rows of smc_gym.arms.bench (ArmTracking-v0 Panda, single and N = 1,024 vector env /
   Pusher-v5, targets 2 and 15).
 
+A row short of its target stays, with the reason in its last column (each target row's ``why``: the
+measured diagnosis, from the docs it names).
+
 Each measurement alternates ours and the reference ``--repeats`` times and keeps the best of each,
 which makes the ratio robust to other load on the machine. Absolute numbers are printed for scale
 only; the ratios are what the project tracks.
@@ -69,8 +72,8 @@ def to_markdown(rows: list[dict], repeats: int) -> str:
         f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"gymnasium {gym.__version__}, numpy {np.__version__}.",
         "",
-        "| measurement | ours | reference | reference value | ratio | target | met |",
-        "|---|---:|---|---:|---:|---:|:---:|",
+        "| measurement | ours | reference | reference value | ratio | target | met | why short of the target |",
+        "|---|---:|---|---:|---:|---:|:---:|---|",
     ]
     for r in rows:
         at_most = r.get("at_most", False)  # a target on ``ours`` itself (a time [s]), not on the ratio
@@ -80,8 +83,9 @@ def to_markdown(rows: list[dict], repeats: int) -> str:
         ours = f"{r['ours']:,.0f}" if r["ours"] >= 100 else f"{r['ours']:.2f}"
         ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}" if r["ratio"] >= 0.1 else f"{r['ratio']:.3f}"
         ref = "-" if r["ref"] is None else f"{r['ref']:,.0f}"
+        why = (r.get("why") or "not diagnosed") if met == "NO" else ""  # the measured diagnosis, only where not met
         lines.append(f"| {r['what']} | {ours} | {r['reference']} | {ref} | "
-                     f"{ratio} | {target} | {met} |")
+                     f"{ratio} | {target} | {met} | {why} |")
     return "\n".join(lines) + "\n"
 
 

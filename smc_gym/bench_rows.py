@@ -280,13 +280,15 @@ def _batch_rows(repeats: int, ac) -> list[dict]:
     over as many env-steps: proposed on one plant and on N_VEC plants (target 0.45, issue 23), computed
     torque on N_VEC plants (a law of a few multiplies: what the fused loop costs beside the plant)."""
     rows, n = [], N_VEC * N_BATCH_STEPS
+    why = ("libm-bound: the proposed law costs about 20 libm calls a row and step (five powers and an arctan2 per "
+           "joint, the nominal model's trigonometry), about twice the plant's RK4 step (docs/design.md section 6)")
     for name, plants, target in (("proposed", False, None), ("proposed", True, 0.45), ("computed-torque", True, None)):
         t_ours, t_ref = _best_pair(lambda p=name, pl=plants: _time_batch(p, pl),
                                    lambda: _time_vector("CartPole-v1", ac, N_BATCH_STEPS), repeats)
         where = f"{N_VEC} different plants" if plants else f"N={N_VEC}"
         rows.append(dict(what=f"closed loop (closed_loop(), {N_BATCH_STEPS} steps, metrics included): {name} + "
                               f"vector env, {where}, env-steps/s", ours=n / t_ours, reference="CartPole-v1 vector",
-                         ref=n / t_ref, ratio=t_ref / t_ours, target=target))
+                         ref=n / t_ref, ratio=t_ref / t_ours, target=target, why=why if target else ""))
     return rows
 
 

@@ -185,7 +185,7 @@ def write_outputs(plan: Plan, results: list[RunResult], staging: Path, figures: 
             "each claim of its simulation section: [paper_check.md](paper_check.md)."
             + (" Settling sweep data: settling_sweep.csv." if has_sweep else ""), ""]
     rows = report.read_results(csv_text)
-    link = [*report.track_sections(rows, tracks), *agents_card.agents_section(plan.agent_seeds), *_arms_section(arms),
+    link = [*report.track_sections(rows, tracks), *agents_card.agents_section(plan.agent_seeds, rows), *_arms_section(arms),
             *link]
     files = {
         "results.csv": csv_text,

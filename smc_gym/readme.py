@@ -39,6 +39,8 @@ from .metrics import WINDOWS
 __all__ = [
     "BASELINES_HEADING",
     "SCENARIO_ORDER",
+    "agents_block",
+    "agents_test_block",
     "baselines_block",
     "bench_block",
     "claims_block",
@@ -148,6 +150,20 @@ def agents_block(text: str) -> str:
                           f"(No RL agent ran: leaderboard.md has no section '{AGENTS_HEADING}'.)", "table")
 
 
+def agents_test_block(text: str) -> str:
+    """The held-out verdict table of :data:`smc_gym.leaderboard.agents_card.AGENTS_HEADING` (each agent on the
+    test split under its training limit, test / validation, episodes ended by a limit, agent / base)."""
+    from .leaderboard.agents_card import AGENTS_HEADING, VERDICT_START
+
+    absent = "(No RL agent ran on the test split: leaderboard.md's section '" + AGENTS_HEADING + "' has no verdict table.)"
+    try:
+        table = _section_table(text, AGENTS_HEADING, "| agent | evaluated under |", absent, "verdict table")
+    except ValueError:  # the section without test rows (a run of chosen scenarios)
+        return absent
+    after = text.split(table, 1)[1].lstrip("\n").split("\n\n", 1)[0] if table != absent else ""
+    return table + (f"\n\n{after.strip()}" if after.startswith(VERDICT_START) else "")
+
+
 def track_test_block(text: str) -> str:
     """Each effort track's table on the held-out test split (leaderboard.md's "#### <track> / test ..."), under a
     line naming the track: every policy ranked at one actuator limit."""
@@ -229,6 +245,7 @@ def update(root: Path) -> tuple[str, str]:
     new = _replace(new, "heldout", heldout_block(board))
     new = _replace(new, "track-test", track_test_block(board))
     new = _replace(new, "agents", agents_block(board))
+    new = _replace(new, "agents-test", agents_test_block(board))
     new = _replace(new, "claims", claims_block(check))
     new = _replace(new, "robustness", robustness_block((root / "leaderboard" / "robustness" / "robustness.md").read_text()))
     return readme, new

@@ -7,10 +7,11 @@ def _row(what, ours, ratio, target, **kw):
 
 
 def test_targets_on_the_ratio_and_on_a_time():
-    rows = [_row("ratio met", 5.0, 0.5, 0.45), _row("ratio short", 5.0, 0.4, 0.45),
+    rows = [_row("ratio met", 5.0, 0.5, 0.45, why="unused"), _row("ratio short", 5.0, 0.4, 0.45, why="libm-bound"),
             _row("time met", 55.0, None, 60.0, at_most=True), _row("time over", 95.0, None, 60.0, at_most=True),
             _row("no target", 566.0, None, None)]
     lines = {line.split(" | ")[0][2:]: line for line in to_markdown(rows, 1).splitlines() if line.startswith("| ")}
-    assert lines["ratio met"].endswith("| >= 0.45 | yes |") and lines["ratio short"].endswith("| >= 0.45 | NO |")
-    assert lines["time met"].endswith("| - | <= 60.00 | yes |") and lines["time over"].endswith("| <= 60.00 | NO |")
-    assert lines["no target"].endswith("| - | - | - |")
+    # a row short of its target keeps its reason; a met row shows none
+    assert lines["ratio met"].endswith("| >= 0.45 | yes |  |") and lines["ratio short"].endswith("| >= 0.45 | NO | libm-bound |")
+    assert lines["time met"].endswith("| - | <= 60.00 | yes |  |") and lines["time over"].endswith("| <= 60.00 | NO | not diagnosed |")
+    assert lines["no target"].endswith("| - | - | - |  |")

@@ -236,11 +236,12 @@ def _torques(name: str, limit: float | None, steps: int = 40):
 
 def test_agent_at_its_trained_cap_runs_as_trained_and_is_rescaled_elsewhere():
     cap, t0, residual = T.trained_cap("td3", 0)
-    assert (cap, t0, residual) == (200.0, 1000.0, False)  # beta 0.2 x case1's 1000 N m
+    assert (cap, t0, residual) == (200.0, 200.0, False)  # trained under cap-200 with beta 1
     default, tau = _torques("td3", None)
     at_cap, tau_cap = _torques("td3", 200.0)
     wide, tau_wide = _torques("td3", 1000.0)
-    assert default.beta == 0.2 and at_cap.beta == 1.0 and wide.beta == 1.0  # beta x tau_max = the track's limit
+    # deployed on case1's 1000 N m as trained (beta T_0 / L = 0.2); under a track beta x tau_max = its limit
+    assert default.beta == 0.2 and at_cap.beta == 1.0 and wide.beta == 1.0
     np.testing.assert_allclose(tau_cap, tau, atol=1e-3)  # the same torques (float32 actions)
     assert np.abs(tau_wide).max() > 200.0  # under 1000 N m its action reaches 1000 N m: not as trained
     tracks = {t.name: t for t in T.load_tracks()}
@@ -250,7 +251,7 @@ def test_agent_at_its_trained_cap_runs_as_trained_and_is_rescaled_elsewhere():
 
 def test_residual_agent_keeps_its_authority_and_controllers_are_clipped():
     policy, _ = _torques("residual-sac", 200.0, steps=1)
-    assert policy.beta == pytest.approx(0.01 * 1000.0 / 200.0)  # 10 N m of residual, as trained
+    assert policy.beta == pytest.approx(0.05 * 200.0 / 200.0)  # 10 N m of residual, as trained (beta_0 T_0)
     _, tau = _torques("pid", 200.0)
     _, tau_default = _torques("pid", None)
     assert np.abs(tau_default).max() > 200.0 and np.abs(tau).max() == pytest.approx(200.0)

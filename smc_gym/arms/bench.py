@@ -65,5 +65,8 @@ def arm_rows(repeats: int, best_pair, time_single) -> list[dict]:
     t_ours, t_ref = best_pair(lambda: _time_vector(N_ROWS, ROW_STEPS), _time_pusher, repeats)
     rows.append(dict(what=f"ArmTracking-v0 Panda vector env (N={N_ROWS}), RK4 at 1 ms, row-steps/s",
                      ours=N_ROWS * ROW_STEPS / t_ours, reference="Pusher-v5", ref=PUSHER_STEPS / t_ref,
-                     ratio=(N_ROWS * ROW_STEPS / t_ours) / (PUSHER_STEPS / t_ref), target=15.0))
+                     ratio=(N_ROWS * ROW_STEPS / t_ours) / (PUSHER_STEPS / t_ref), target=15.0,
+                     why="the vector env runs at its RK4 kernel's own speed (rk4_rows on the same rows as fast); "
+                         "it needs a faster forward dynamics (ABA, or RNEA/CRBA sharing the joint transforms; "
+                         "docs/arms.md, Speed)"))
     return rows

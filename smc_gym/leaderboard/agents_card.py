@@ -12,15 +12,18 @@ training envs, as trained), decisions (budget / the action repeat), seeds, best 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ..config_io import load_yaml
 
-__all__ = ["AGENTS_HEADING", "agent_rows", "agents_section"]
+__all__ = ["AGENTS_HEADING", "VERDICT_START", "agent_rows", "agents_section", "test_verdict"]
 
 AGENTS_HEADING = "## RL agents: training budgets"
+#: how the sentence under the agents' held-out verdict table starts (README's agents-test block ends with it)
+VERDICT_START = "Measured on the test split:"
 
 
 def _seed_info(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -55,23 +58,68 @@ def agent_rows(agents: dict[str, Sequence[int]]) -> list[dict[str, Any]]:
             "selected on": (f"{cfg0['eval_split']} split" if cfg0.get("eval_split")
                             else ", ".join(cfg0.get("eval_scenarios") or [cfg0["scenario"]])),
             "best_by": str(cfg0.get("best_by", "first")),
+            "track": str(cfg0.get("track") or ""),
+            "residual": info0.get("residual"),
             "cap": sorted(c for c in cap if c is not None),
             "budget": sorted(budgets),
             "decisions": sorted(b // repeat for b in budgets),
             "action_repeat": repeat,
             "seeds": sorted(per),
-            "scores": [float(per[k][0]["best_score"]) for k in sorted(per)],
+            "scores": [_selection(per[k][0]) for k in sorted(per)],
             "train_s": [float(per[k][0]["wall_time_s"]) - float(per[k][0].get("eval_time_s", 0.0)) for k in sorted(per)],
         })
     return rows
+
+
+def _selection(info: dict[str, Any]) -> tuple[float, int]:
+    """(score, validation episodes ended by a limit) of the shipped checkpoint: its best_score, or where a
+    failed episode made that inf, the mean RMSE [deg] over the episodes' own steps (best_eval)."""
+    score, best = float(info["best_score"]), info.get("best_eval") or {}
+    split = info.get("eval_split") or "eval"
+    failed = int(best.get(f"{split}/failed", 0))
+    if not math.isfinite(score):
+        score = float(best.get(f"{split}/rmse_mean", math.inf))
+    return score, failed
+
+
+def _scores(values: Sequence[tuple[float, int]]) -> str:
+    return ", ".join(f"{v:.4g}" + (f" ({n} failed)" if n else "") for v, n in values)
 
 
 def _nums(values: Sequence[float], spec: str) -> str:
     return ", ".join(spec.format(v) for v in values)
 
 
-def agents_section(agents: dict[str, Sequence[int]]) -> list[str]:
-    """The Markdown section :data:`AGENTS_HEADING` (empty when no agent has its training record)."""
+def test_verdict(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[list[str]]:
+    """Per agent of :func:`agent_rows` with test rows in ``results`` (results.csv's rows): its held-out test
+    and validation RMSE [deg] under the track it was trained under (the main run's where none), the ratio
+    test / validation, the test episodes ended by a limit and, for a residual agent, its base controller's
+    test RMSE under the same limit and the ratio agent / base."""
+    from .heldout import RATIO_FMT, entries
+    from .report import fmt, md_escape
+
+    by_track: dict[str, dict[str, Any]] = {}
+    out = []
+    for r in rows:
+        if r["track"] not in by_track:
+            by_track[r["track"]] = {e.controller: e for e in entries(results, r["track"])}
+        mine = by_track[r["track"]]
+        e, base = mine.get(r["agent"]), mine.get(r["residual"]) if r["residual"] else None
+        if e is None:
+            continue
+        test, val = e.scores["test"]["rmse_deg"], e.scores.get("validation", {}).get("rmse_deg", math.nan)
+        b = base.scores["test"]["rmse_deg"] if base is not None else math.nan
+        out.append([md_escape(r["agent"]), f"track {r['track']}" if r["track"] else "the scenarios' limits",
+                    fmt(test, "{:.4f}"), fmt(val, "{:.4f}"), fmt(e.ratio("test", "validation"), RATIO_FMT),
+                    f"{e.ended['test'][0]}/{e.ended['test'][1]}",
+                    (f"{md_escape(r['residual'])}: {fmt(b, '{:.4f}')}" if base is not None else ""),
+                    (fmt(test / b, RATIO_FMT) if base is not None and b > 0 else "")])
+    return out
+
+
+def agents_section(agents: dict[str, Sequence[int]], results: Sequence[dict] = ()) -> list[str]:
+    """The Markdown section :data:`AGENTS_HEADING` (empty when no agent has its training record);
+    ``results``: results.csv's rows, for the held-out verdict table (:func:`test_verdict`)."""
     from .report import md_table
 
     rows = agent_rows(agents)
@@ -88,10 +136,41 @@ def agents_section(agents: dict[str, Sequence[int]]) -> list[str]:
     table = [[r["agent"], r["algorithm"], r["trained on"], r["selected on"] + (" (relative to its base)"
               if r["best_by"] == "mean_relative" else " [deg]"), _nums(r["cap"], "{:g}"),
               _nums(r["budget"], "{:,}"), f"{_nums(r['decisions'], '{:,}')} ({r['action_repeat']} ms)",
-              _nums(r["seeds"], "{}"), _nums(r["scores"], "{:.4g}"), _nums(r["train_s"], "{:.0f}")] for r in rows]
+              _nums(r["seeds"], "{}"), _scores(r["scores"]), _nums(r["train_s"], "{:.0f}")] for r in rows]
     return [AGENTS_HEADING, "",
             "What each agent's figures were bought with, read from its seed folders (train_info.json, config.yaml; "
             "smc_gym.leaderboard.agents_card): the agents here have " + ", ".join(same) + ". The cap is the largest "
             "torque the agent could command in training; the budget counts 1 ms control periods summed over the "
-            "training envs; the selection score is the best periodic evaluation's, the checkpoint shipped.", "",
-            *md_table(header, table, align="lllllrrlrr"), ""]
+            "training envs; the selection score is the best periodic evaluation's, the checkpoint shipped, with the "
+            "validation episodes it ended by a limit (k failed; its RMSE then over those episodes' own steps).", "",
+            *md_table(header, table, align="lllllrrlrr"), "", *_verdict_lines(rows, results)]
+
+
+def _summary(body: list[list[str]]) -> str:
+    """One sentence over :func:`test_verdict`'s rows (README's agents-test block ends with it)."""
+    def names(rows: list[list[str]]) -> str:
+        return ", ".join(r[0] for r in rows) or "none"
+
+    clean = [r for r in body if r[5].split("/")[0] == "0"]
+    within = [r for r in body if r[4] not in ("", "nan") and float(r[4]) <= 1.5]
+    better = [r for r in body if r[7] not in ("", "nan") and float(r[7]) < 1.0]
+    return (VERDICT_START + " no test episode ended by a limit for " + names(clean)
+            + f" ({len(clean)} of {len(body)}); test / validation at most 1.5 for " + names(within)
+            + f" ({len(within)} of {len(body)}); better than its base under the same limit: "
+            + (", ".join(f"{r[0]} ({r[7]})" for r in better) or "none") + ".")
+
+
+def _verdict_lines(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[str]:
+    from .report import md_table
+
+    body = test_verdict(rows, results)
+    if not body:
+        return []
+    header = ["agent", "evaluated under", "test: mean RMSE [deg]", "validation: mean RMSE [deg]",
+              "test / validation", "test episodes ended by a limit", "base under the same limit: test RMSE [deg]",
+              "agent / base"]
+    return ["On the held-out test split, each agent under the limit it was trained under (the held-out table and "
+            "the track's test table, read again; every training seed pooled): test / validation is the gap from "
+            "the episodes its checkpoint was selected on, and a residual agent's base is the controller it adds "
+            "to, at the same actuator limit.", "", *md_table(header, body, align="llrrrrlr"), "",
+            _summary(body), ""]

@@ -83,11 +83,12 @@ def _columns() -> list[str]:
     return ["rmse_deg", *[m.column for m in window_metrics()]]
 
 
-def entries(rows: Sequence[dict]) -> list[HeldoutEntry]:
-    """Every policy with test rows, ranked: no test episode ended by a limit first, then by test score."""
+def entries(rows: Sequence[dict], track: str = "") -> list[HeldoutEntry]:
+    """Every policy with test rows, ranked: no test episode ended by a limit first, then by test score.
+    ``track``: the effort track's rows ('' the main run's)."""
     mine: dict[str, dict[str, list[dict]]] = {}
     for r in rows:
-        if r.get("track", "") == "" and r["scenario"] in SPLIT_NAMES:
+        if r.get("track", "") == track and r["scenario"] in SPLIT_NAMES:
             mine.setdefault(r["controller"], {}).setdefault(r["scenario"], []).append(r)
     out = []
     for name, by_split in mine.items():
