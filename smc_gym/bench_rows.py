@@ -133,7 +133,9 @@ def _batched_tuning_row(repeats: int) -> dict:
     return dict(what=f"tuning with --sampler nsga2: proposed on light-arm, trials/s ({N_BATCHED} trials, "
                      "populations of 128, 1 worker; ratio of env-steps/s)", ours=N_BATCHED / t_ours,
                 reference="CartPole-v1 vector", ref=N_VEC * 200 / t_ref,
-                ratio=(_tuning_steps(N_BATCHED) / t_ours) / (N_VEC * 200 / t_ref), target=0.2)
+                ratio=(_tuning_steps(N_BATCHED) / t_ours) / (N_VEC * 200 / t_ref), target=0.2,
+                why="the compiled evaluation alone runs near the batched closed loop's own ratio (the rows above); "
+                    "the rest is the sampler's and the study's Python (docs/design.md section 6)")
 
 
 PPO_ENVS, PPO_STEPS, PPO_ROLLOUTS = 8, 128, 3  #: the PPO rows: configs/agents/ppo.yaml's n_envs and n_steps

@@ -12,6 +12,8 @@ def test_targets_on_the_ratio_and_on_a_time():
             _row("no target", 566.0, None, None)]
     lines = {line.split(" | ")[0][2:]: line for line in to_markdown(rows, 1).splitlines() if line.startswith("| ")}
     # a row short of its target keeps its reason; a met row shows none
-    assert lines["ratio met"].endswith("| >= 0.45 | yes |  |") and lines["ratio short"].endswith("| >= 0.45 | NO | libm-bound |")
-    assert lines["time met"].endswith("| - | <= 60.00 | yes |  |") and lines["time over"].endswith("| <= 60.00 | NO | not diagnosed |")
+    assert lines["ratio met"].endswith("| >= 0.45 | yes |  |")
+    assert lines["ratio short"].endswith("| >= 0.45 | NO | libm-bound |")
+    assert lines["time met"].endswith("| - | <= 60.00 | yes |  |")
+    assert lines["time over"].endswith("| <= 60.00 | NO | not diagnosed |")
     assert lines["no target"].endswith("| - | - | - |  |")

@@ -156,7 +156,8 @@ def test_the_agents_block_is_the_training_budgets_table():
 def test_the_agents_test_block_is_the_verdict_table_and_its_sentence():
     verdict = ("| agent | evaluated under | test: mean RMSE [deg] |\n| --- | --- | ---: |\n| ag | track tight | 0.9000 |")
     sentence = "Measured on the test split: no test episode ended by a limit for ag (1 of 1)."
-    md = TRACKS_MD.replace("| ag | sac | 819,200 |\n", f"| ag | sac | 819,200 |\n\nOn the test split:\n\n{verdict}\n\n{sentence}\n")
+    md = TRACKS_MD.replace("| ag | sac | 819,200 |\n",
+                           f"| ag | sac | 819,200 |\n\nOn the test split:\n\n{verdict}\n\n{sentence}\n")
     assert readme.agents_test_block(md) == f"{verdict}\n\n{sentence}"
     assert readme.agents_test_block(md.replace(sentence, "Other text.")) == verdict  # the sentence only when generated
     assert readme.agents_block(md).startswith("| agent | algorithm |")  # the budgets table stays the agents block
