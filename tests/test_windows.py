@@ -2,6 +2,7 @@
 generated Markdown table that reports RMSE reports both windows and names its ranking column; every generated
 conclusion names both windows' figures; the intervals the reports write are recomputed from results.csv
 (a small run in a temp folder, and the committed leaderboard)."""
+import math
 import re
 import shutil
 from pathlib import Path
@@ -12,6 +13,7 @@ import pytest
 
 from smc_gym import metrics as m
 from smc_gym import readme
+from smc_gym.leaderboard import plan as lb_plan
 from smc_gym.leaderboard import stats as st
 from conftest import ROOT
 
@@ -107,7 +109,7 @@ def test_the_checks_fire_on_a_table_or_a_sentence_with_one_window():
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    """A small leaderboard (two scenarios, four controllers and ppo's three training seeds, 1.5 s) in a temp folder."""
+    """A small leaderboard (two scenarios, four controllers and every training seed of ppo, 1.5 s) in a temp folder."""
     from smc_gym import evaluate
 
     out = tmp_path_factory.mktemp("lb") / "leaderboard"
@@ -185,31 +187,47 @@ def recomputed(results: Path, scenario: str, controller: str) -> tuple[st.Interv
     return st.interval([x["score"].to_numpy() for _, x in g.groupby("train_seed")]), g
 
 
+def _label_and_iqm(cell_label: str) -> tuple[str, float]:
+    """('95% bootstrap interval, n = 5 seeds', 40.5191) of a cell's '(label, IQM x)', nan without an IQM."""
+    label, _, iqm = cell_label.partition(", IQM ")
+    return label, float(iqm) if iqm else math.nan
+
+
 @pytest.mark.parametrize("which", ["small", "committed"])
 def test_the_intervals_in_leaderboard_md_are_recomputed_from_results_csv(which, request):
     folder = request.getfixturevalue("small_run") if which == "small" else ROOT / "leaderboard"
     written = written_intervals((folder / "leaderboard.md").read_text())
     scenarios = {s for s, _c in written}
     assert written and "case1" in scenarios
-    for (scenario, controller), (mean, lo, hi, label) in written.items():
+    for (scenario, controller), (mean, lo, hi, cell_label) in written.items():
         iv, g = recomputed(folder / "results.csv", scenario, controller)
         seed_means = g.groupby("train_seed")["score"].mean()
         assert mean == pytest.approx(seed_means.mean(), abs=1e-4)
         assert (lo, hi) == pytest.approx((iv.lo, iv.hi), abs=1e-4), (scenario, controller)
-        if which == "small":  # the committed leaderboard.md predates the labels (its "(3 seeds)" is this range)
-            assert label == iv.label == f"range of {len(seed_means)} seeds"
-    if which == "small":
-        assert pd.read_csv(folder / "results.csv")["train_seed"].dropna().nunique() == 3
+        label, iqm = _label_and_iqm(cell_label)
+        assert label == iv.label, (scenario, controller)
+        n = len(seed_means)
+        assert label == (f"95% bootstrap interval, n = {n} seeds" if n >= st.MIN_SEEDS_95 else f"range of {n} seeds")
+        if n >= st.MIN_SEEDS_95:  # the IQM over seeds is shown from 5 seeds on, and is the seeds' trimmed mean
+            assert iqm == pytest.approx(st.iqm(seed_means.to_numpy()), abs=1e-4), (scenario, controller)
+        else:
+            assert math.isnan(iqm)
+    if which == "small":  # every training seed of agents/ppo
+        seeds = pd.read_csv(folder / "results.csv")["train_seed"].dropna().nunique()
+        assert seeds == len(lb_plan.trained_seeds("ppo", 0)) == 5
 
 
 def test_the_normalized_aggregate_in_leaderboard_md_is_recomputed_from_results_csv(small_run):
     written = written_intervals((small_run / "leaderboard.md").read_text(), "Normalized aggregate")
     agg = st.normalized_aggregate(st.run_scores(small_run / "results.csv"), st.REFERENCE).set_index("controller")
     assert set(c for _s, c in written) == set(agg.index) and len(agg) == 5
-    for (_s, controller), (value, lo, hi, label) in written.items():
+    for (_s, controller), (value, lo, hi, cell_label) in written.items():
         r = agg.loc[controller]
+        label, iqm = _label_and_iqm(cell_label)
         assert (value, lo, hi) == pytest.approx((r["value"], r["lo"], r["hi"]), abs=1e-3) and label == r["label"]
-    assert written["Normalized aggregate", "ppo"][3] == "range of 3 seeds"
+        assert (math.isnan(iqm) and math.isnan(r["iqm"])) or iqm == pytest.approx(r["iqm"], abs=1e-3)
+    ppo_label, ppo_iqm = _label_and_iqm(written["Normalized aggregate", "ppo"][3])
+    assert ppo_label == "95% bootstrap interval, n = 5 seeds" and math.isfinite(ppo_iqm)
     assert written["Normalized aggregate", st.REFERENCE][:3] == (1.0, 1.0, 1.0)
 
 

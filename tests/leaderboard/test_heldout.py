@@ -110,7 +110,7 @@ def test_every_policy_and_training_seed_runs_each_split_once(run):
             key = (r["scenario"], r["controller"], r["train_seed"])
             by.setdefault(key, set()).add((r["ref_seed"], r["start"], r["joint"]))
     ppo_seeds = {ts for (_, c, ts) in by if c == "ppo"}
-    assert len(ppo_seeds) == 3  # every training seed of agents/ppo
+    assert ppo_seeds == {str(k) for k in lb_plan.trained_seeds("ppo", 0)} and len(ppo_seeds) == 5  # every seed of agents/ppo
     keys = {(s, c, ts) for s in splits.SPLIT_NAMES for c, ts in
             [("pid", ""), ("computed-torque", ""), *[("ppo", k) for k in ppo_seeds]]}
     assert set(by) == keys
