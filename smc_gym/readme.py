@@ -160,7 +160,9 @@ def agents_test_block(text: str) -> str:
         table = _section_table(text, AGENTS_HEADING, "| agent | evaluated under |", absent, "verdict table")
     except ValueError:  # the section without test rows (a run of chosen scenarios)
         return absent
-    after = text.split(table, 1)[1].lstrip("\n").split("\n\n", 1)[0] if table != absent else ""
+    if table == absent:
+        return absent
+    after = text.split(table, 1)[1].lstrip("\n").split("\n\n", 1)[0]
     return table + (f"\n\n{after.strip()}" if after.startswith(VERDICT_START) else "")
 
 

@@ -24,6 +24,7 @@ __all__ = ["AGENTS_HEADING", "VERDICT_START", "agent_rows", "agents_section", "t
 AGENTS_HEADING = "## RL agents: training budgets"
 #: how the sentence under the agents' held-out verdict table starts (README's agents-test block ends with it)
 VERDICT_START = "Measured on the test split:"
+GAP_MAX = 1.5  #: issue 21's bound on an agent's test / validation RMSE
 
 
 def _seed_info(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -90,13 +91,13 @@ def _nums(values: Sequence[float], spec: str) -> str:
     return ", ".join(spec.format(v) for v in values)
 
 
-def test_verdict(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[list[str]]:
-    """Per agent of :func:`agent_rows` with test rows in ``results`` (results.csv's rows): its held-out test
-    and validation RMSE [deg] under the track it was trained under (the main run's where none), the ratio
-    test / validation, the test episodes ended by a limit and, for a residual agent, its base controller's
-    test RMSE under the same limit and the ratio agent / base."""
-    from .heldout import RATIO_FMT, entries
-    from .report import fmt, md_escape
+def test_verdict(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[dict[str, Any]]:
+    """Per agent of :func:`agent_rows` with test rows in ``results`` (results.csv's rows), under the track it
+    was trained under (the main run's where none): ``test`` and ``validation`` RMSE [deg], their ``ratio``,
+    ``ended`` / ``episodes`` (test episodes ended by a limit / run) and, for a residual agent, its
+    ``base``, the base's ``base_test`` RMSE under the same limit and ``vs_base`` = test / base_test (nan
+    where there is none)."""
+    from .heldout import entries
 
     by_track: dict[str, dict[str, Any]] = {}
     out = []
@@ -107,13 +108,13 @@ def test_verdict(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[li
         e, base = mine.get(r["agent"]), mine.get(r["residual"]) if r["residual"] else None
         if e is None:
             continue
-        test, val = e.scores["test"]["rmse_deg"], e.scores.get("validation", {}).get("rmse_deg", math.nan)
+        test = e.scores["test"]["rmse_deg"]
         b = base.scores["test"]["rmse_deg"] if base is not None else math.nan
-        out.append([md_escape(r["agent"]), f"track {r['track']}" if r["track"] else "the scenarios' limits",
-                    fmt(test, "{:.4f}"), fmt(val, "{:.4f}"), fmt(e.ratio("test", "validation"), RATIO_FMT),
-                    f"{e.ended['test'][0]}/{e.ended['test'][1]}",
-                    (f"{md_escape(r['residual'])}: {fmt(b, '{:.4f}')}" if base is not None else ""),
-                    (fmt(test / b, RATIO_FMT) if base is not None and b > 0 else "")])
+        out.append({"agent": r["agent"], "track": r["track"], "test": test,
+                    "validation": e.scores.get("validation", {}).get("rmse_deg", math.nan),
+                    "ratio": e.ratio("test", "validation"), "ended": e.ended["test"][0], "episodes": e.ended["test"][1],
+                    "base": r["residual"] if base is not None else None, "base_test": b,
+                    "vs_base": test / b if b > 0 else math.nan})
     return out
 
 
@@ -146,31 +147,37 @@ def agents_section(agents: dict[str, Sequence[int]], results: Sequence[dict] = (
             *md_table(header, table, align="lllllrrlrr"), "", *_verdict_lines(rows, results)]
 
 
-def _summary(body: list[list[str]]) -> str:
-    """One sentence over :func:`test_verdict`'s rows (README's agents-test block ends with it)."""
-    def names(rows: list[list[str]]) -> str:
-        return ", ".join(r[0] for r in rows) or "none"
+def _summary(verdict: list[dict[str, Any]]) -> str:
+    """One sentence over :func:`test_verdict` (README's agents-test block ends with it)."""
+    def names(vs: list[dict[str, Any]]) -> str:
+        return ", ".join(v["agent"] for v in vs) or "none"
 
-    clean = [r for r in body if r[5].split("/")[0] == "0"]
-    within = [r for r in body if r[4] not in ("", "nan") and float(r[4]) <= 1.5]
-    better = [r for r in body if r[7] not in ("", "nan") and float(r[7]) < 1.0]
+    clean = [v for v in verdict if v["ended"] == 0]
+    within = [v for v in verdict if v["ratio"] <= GAP_MAX]  # nan compares False
+    better = [v for v in verdict if v["vs_base"] < 1.0]
     return (VERDICT_START + " no test episode ended by a limit for " + names(clean)
-            + f" ({len(clean)} of {len(body)}); test / validation at most 1.5 for " + names(within)
-            + f" ({len(within)} of {len(body)}); better than its base under the same limit: "
-            + (", ".join(f"{r[0]} ({r[7]})" for r in better) or "none") + ".")
+            + f" ({len(clean)} of {len(verdict)}); test / validation at most {GAP_MAX:g} for " + names(within)
+            + f" ({len(within)} of {len(verdict)}); better than its base under the same limit: "
+            + (", ".join(f"{v['agent']} ({v['vs_base']:.2f})" for v in better) or "none") + ".")
 
 
 def _verdict_lines(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[str]:
-    from .report import md_table
+    from .heldout import RATIO_FMT
+    from .report import fmt, md_escape, md_table
 
-    body = test_verdict(rows, results)
-    if not body:
+    verdict = test_verdict(rows, results)
+    if not verdict:
         return []
     header = ["agent", "evaluated under", "test: mean RMSE [deg]", "validation: mean RMSE [deg]",
               "test / validation", "test episodes ended by a limit", "base under the same limit: test RMSE [deg]",
               "agent / base"]
+    body = [[md_escape(v["agent"]), f"track {v['track']}" if v["track"] else "the scenarios' limits",
+             fmt(v["test"], "{:.4f}"), fmt(v["validation"], "{:.4f}"), fmt(v["ratio"], RATIO_FMT),
+             f"{v['ended']}/{v['episodes']}",
+             f"{md_escape(v['base'])}: {fmt(v['base_test'], '{:.4f}')}" if v["base"] else "",
+             fmt(v["vs_base"], RATIO_FMT) if v["base"] else ""] for v in verdict]
     return ["On the held-out test split, each agent under the limit it was trained under (the held-out table and "
             "the track's test table, read again; every training seed pooled): test / validation is the gap from "
             "the episodes its checkpoint was selected on, and a residual agent's base is the controller it adds "
             "to, at the same actuator limit.", "", *md_table(header, body, align="llrrrrlr"), "",
-            _summary(body), ""]
+            _summary(verdict), ""]

@@ -1,7 +1,10 @@
 """leaderboard.md's RL training section is read from the agents' own seed folders: budgets, caps, seeds,
 selection scores and training times as train_info.json and config.yaml record them."""
 import json
+import math
 import shutil
+
+import pytest
 
 from smc_gym.leaderboard import agents_card
 from smc_gym.policies import agents as deploy
@@ -74,11 +77,19 @@ def test_the_verdict_reads_each_agent_under_its_training_track():
     results = [*_rows("res", "cap-200", 2.0, 2.5, train_seeds=(0, 1)), *_rows("base", "cap-200", 2.5, 2.6),
                *_rows("res", "", 1.0, 1.0), *_rows("pure", "cap-200", 30.0, 15.0, ended=1),
                *_rows("old", "", 4.0, 5.0)]
-    body = {r[0]: r for r in agents_card.test_verdict(rows, results)}
-    assert body["res"][1:] == ["track cap-200", "2.0000", "2.5000", "0.80", "0/8", "base: 2.5000", "0.80"]
-    assert body["pure"][4:6] == ["2.00", "1/4"] and body["pure"][6:] == ["", ""]
-    assert body["old"][1:5] == ["the scenarios' limits", "4.0000", "5.0000", "0.80"]
-    summary = agents_card._summary(list(body.values()))
-    assert summary.startswith(agents_card.VERDICT_START)
+    verdict = agents_card.test_verdict(rows, results)
+    v = {x["agent"]: x for x in verdict}
+    assert (v["res"]["test"], v["res"]["validation"], v["res"]["ratio"]) == pytest.approx((2.0, 2.5, 0.8))
+    assert (v["res"]["ended"], v["res"]["episodes"], v["res"]["base"]) == (0, 8, "base")  # 2 seeds x 4 episodes
+    assert (v["res"]["base_test"], v["res"]["vs_base"]) == pytest.approx((2.5, 0.8))  # the base under cap-200
+    assert (v["pure"]["ratio"], v["pure"]["ended"], v["pure"]["base"]) == (2.0, 1, None)
+    assert math.isnan(v["pure"]["vs_base"])
+    assert (v["old"]["track"], v["old"]["test"], v["old"]["ratio"]) == ("", 4.0, 0.8)  # the main run's rows
+    text = "\n".join(agents_card._verdict_lines(rows, results))
+    assert "| res | track cap-200 | 2.0000 | 2.5000 | 0.80 | 0/8 | base: 2.5000 | 0.80 |" in text
+    assert "| pure | track cap-200 | 30.0000 | 15.0000 | 2.00 | 1/4 |  |  |" in text
+    assert "| old | the scenarios' limits | 4.0000 | 5.0000 | 0.80 | 0/4 |  |  |" in text
+    summary = agents_card._summary(verdict)
+    assert summary.startswith(agents_card.VERDICT_START) and summary in text
     assert "ended by a limit for res, old (2 of 3)" in summary and "at most 1.5 for res, old (2 of 3)" in summary
     assert summary.endswith("better than its base under the same limit: res (0.80).")
