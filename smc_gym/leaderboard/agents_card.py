@@ -97,7 +97,7 @@ def test_verdict(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[di
     ``ended`` / ``episodes`` (test episodes ended by a limit / run) and, for a residual agent, its
     ``base``, the base's ``base_test`` RMSE under the same limit and ``vs_base`` = test / base_test (nan
     where there is none)."""
-    from .heldout import entries
+    from .heldout import _ratio, entries
 
     by_track: dict[str, dict[str, Any]] = {}
     out = []
@@ -114,7 +114,7 @@ def test_verdict(rows: list[dict[str, Any]], results: Sequence[dict]) -> list[di
                     "validation": e.scores.get("validation", {}).get("rmse_deg", math.nan),
                     "ratio": e.ratio("test", "validation"), "ended": e.ended["test"][0], "episodes": e.ended["test"][1],
                     "base": r["residual"] if base is not None else None, "base_test": b,
-                    "vs_base": test / b if b > 0 else math.nan})
+                    "vs_base": _ratio(test, b)})
     return out
 
 
